@@ -1,0 +1,30 @@
+# python -m synth dataset=hanging num_examples=N seed=S out=FILE.h5 workers=K
+# Typed by synth.config.SynthConfig; see README "Synthesis".
+defaults:
+  - synth_schema
+  - dataset: hanging
+  - _self_
+  - override hydra/job_logging: stdout
+  - override hydra/launcher: joblib
+
+preset: thesis        # thesis | randomized
+num_examples: 100
+seed: 0
+out: data/hanging.h5
+shard_size: 50
+workers: 1
+overwrite: false
+job: -1               # multirun: job index in [0, num_jobs); -1 renders every shard
+num_jobs: 1
+merge: true
+progress: true
+
+hydra:
+  output_subdir: null
+  run:
+    dir: .
+  sweep:
+    dir: ${out}.logs/multirun
+    subdir: ${hydra.job.num}
+  launcher:
+    n_jobs: 2

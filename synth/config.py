@@ -1,0 +1,272 @@
+"""Structured-config schemas of `python -m synth` (Hydra), and the checks run before any work.
+
+The YAML files under ``configs/`` are typed by these dataclasses: an unknown key or a value of
+the wrong type fails at composition with Hydra's message naming the key; value ranges
+(negative counts, negative sigmas, bounds in the wrong order) are checked by `check`.
+
+Units: metres, kilograms, seconds, radians unless a field says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+
+class Preset(str, Enum):
+    """``thesis``: every physical and visual parameter at its nominal value, no sensor noise;
+    only the grasp vertex and p0 are random, as in the thesis. ``randomized``: domain
+    randomisation, every parameter drawn from its bounded normal."""
+
+    thesis = "thesis"
+    randomized = "randomized"
+
+
+@dataclass
+class Dist:
+    """A bounded normal: N(mean, std) truncated to [low, high] (by redrawing). Under the
+    ``thesis`` preset only ``mean`` is used."""
+
+    mean: float = MISSING
+    std: float = 0.0
+    low: Optional[float] = None
+    high: Optional[float] = None
+
+
+def _d(mean: float, std: float = 0.0, low: float | None = None, high: float | None = None) -> Any:
+    return field(default_factory=lambda: Dist(mean, std, low, high))
+
+
+@dataclass
+class ClothConfig:
+    """Square cloth: ``vertices`` x ``vertices`` grid of side ``side`` (m), mass-spring model."""
+
+    vertices: int = 12
+    side: Any = _d(0.479, 0.04, 0.35, 0.6)
+    mass: Any = _d(0.5, 0.1, 0.2, 1.0)  # kg, whole cloth
+    stiffness: Any = _d(60.0, 10.0, 30.0, 90.0)  # N/m, springElasticStiffness
+    bending: Any = _d(0.5, 0.2, 0.05, 1.5)  # springBendingStiffness
+    damping: Any = _d(0.1, 0.03, 0.03, 0.3)  # springDampingStiffness
+    friction: Any = _d(0.5, 0.1, 0.2, 1.0)  # frictionCoeff (cloth side of the product)
+    collision_margin: float = 0.006  # m
+    self_collision: bool = False
+
+
+@dataclass
+class HangerConfig:
+    """The aluminium-extrusion rack: top bar along world y at x = 0, top face at
+    ``bar_top`` (m); uprights at the bar ends; feet along x. Jitter is a rigid offset of the
+    whole rack."""
+
+    bar_top: float = 1.0
+    profile: float = 0.04  # m, square section of the extrusion
+    span_y: list[float] = field(default_factory=lambda: [-0.54, 0.50])
+    span_x: list[float] = field(default_factory=lambda: [-0.27, 0.25])
+    friction: Any = _d(1.0, 0.2, 0.4, 1.6)  # lateralFriction (rigid side of the product)
+    x: Any = _d(0.0, 0.01, -0.03, 0.03)
+    y: Any = _d(0.0, 0.01, -0.03, 0.03)
+    z: Any = _d(0.0, 0.01, -0.03, 0.03)
+    yaw: Any = _d(0.0, 0.02, -0.06, 0.06)
+
+
+@dataclass
+class CameraConfig:
+    """Fixed pinhole camera (SPEC section 1): Blender pose plus jitter of its position (m) and
+    of each Euler angle (rad)."""
+
+    width: int = 320
+    height: int = 240
+    fx: float = 288.6
+    fy: float = 288.6
+    cx: float = 160.0
+    cy: float = 120.0
+    near: float = 0.1
+    far: float = 100.0
+    position: list[float] = field(default_factory=lambda: [0.864, 1.036, 0.873])
+    euler_xyz: list[float] = field(default_factory=lambda: [1.793, 0.005, 2.331])
+    dx: Any = _d(0.0, 0.02, -0.05, 0.05)
+    dy: Any = _d(0.0, 0.02, -0.05, 0.05)
+    dz: Any = _d(0.0, 0.02, -0.05, 0.05)
+    droll: Any = _d(0.0, 0.01, -0.03, 0.03)
+    dpitch: Any = _d(0.0, 0.01, -0.03, 0.03)
+    dyaw: Any = _d(0.0, 0.01, -0.03, 0.03)
+
+
+@dataclass
+class SensorConfig:
+    """Structured-light depth noise (see `synth.sensor`). Off under the ``thesis`` preset."""
+
+    noise_scale: Any = _d(1.0, 0.3, 0.3, 2.0)  # x the axial sigma model
+    grazing_deg: Any = _d(78.0, 3.0, 70.0, 85.0)  # drop pixels seen beyond this angle
+    edge_dropout: Any = _d(0.5, 0.15, 0.1, 0.9)  # P(drop) of a pixel on a depth edge
+    edge_jump: float = 0.05  # m, neighbour depth difference that makes an edge
+
+
+@dataclass
+class SimConfig:
+    """Integration and the phases of one example (times in simulated seconds)."""
+
+    dt: float = 1.0 / 240.0
+    substeps: int = 1
+    settle_speed: float = 0.05  # m/s: held cloth counts as still below this max vertex speed
+    settle_check_every: float = 0.05  # s
+    settle_min_time: float = 0.5
+    settle_max_time: float = 4.0
+    fps: float = 24.0
+    num_samples: int = 51
+
+
+@dataclass
+class GraspConfig:
+    """p0 ~ N(mean, std) (m, world frame): where the grasped vertex is held."""
+
+    mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.5])
+    std: list[float] = field(default_factory=lambda: [0.01, 0.4, 0.2])
+
+
+@dataclass
+class PhysicsChecks:
+    """Thresholds of the physics-failure detector; a failing draw is redrawn."""
+
+    max_coordinate: float = 5.0  # m: explosions show as huge coordinates, not NaN
+    floor_tolerance: float = 0.03  # m below z = 0 (transient impact penetration is less)
+    bar_tolerance: float = 0.01  # m: how deep inside the bar a vertex may be
+    max_attempts: int = 20
+
+
+@dataclass
+class HangingConfig:
+    name: str = "hanging"
+    schema_version: int = 1
+    t_floor: float = 0.81
+    cloth: ClothConfig = field(default_factory=ClothConfig)
+    hanger: HangerConfig = field(default_factory=HangerConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    checks: PhysicsChecks = field(default_factory=PhysicsChecks)
+
+
+@dataclass
+class SynthConfig:
+    """Top level of ``configs/synth.yaml``.
+
+    Execution keys (``workers``, ``overwrite``, ``job``, ``num_jobs``, ``progress``, ``merge``)
+    never change the bytes of the result and are left out of the stored config.
+    """
+
+    dataset: Any = MISSING
+    preset: Preset = Preset.thesis
+    num_examples: int = 100
+    seed: int = 0
+    out: str = "data/hanging.h5"
+    shard_size: int = 50
+    workers: int = 1
+    overwrite: bool = False
+    job: int = -1  # multirun: this job renders shards s with s % num_jobs == job
+    num_jobs: int = 1
+    merge: bool = True
+    progress: bool = True
+
+
+EXECUTION_KEYS = ("workers", "overwrite", "job", "num_jobs", "merge", "progress", "out")
+
+
+def register() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="synth_schema", node=SynthConfig)
+    cs.store(group="dataset", name="hanging_schema", node=HangingConfig)
+
+
+class ConfigError(ValueError):
+    """A configuration value out of its range; the message names the key."""
+
+
+def _walk(node: Any, prefix: str):
+    if isinstance(node, DictConfig):
+        for k in node.keys():
+            yield from _walk(node[k], f"{prefix}.{k}" if prefix else str(k))
+    else:
+        yield prefix, node
+
+
+def check(cfg: DictConfig) -> None:
+    """Range checks that the type system cannot express. Raises `ConfigError` naming the key."""
+    ints = {"num_examples": 1, "shard_size": 1, "workers": 1, "num_jobs": 1, "seed": 0}
+    for key, lo in ints.items():
+        if cfg[key] < lo:
+            raise ConfigError(f"{key} must be >= {lo}, got {cfg[key]}")
+    if not (cfg.job == -1 or 0 <= cfg.job < cfg.num_jobs):
+        raise ConfigError(f"job must be -1 (all shards) or in [0, num_jobs={cfg.num_jobs}), got {cfg.job}")
+    if not cfg.out.endswith(".h5"):
+        raise ConfigError(f"out must name an .h5 file, got {cfg.out!r}")
+    ds = cfg.dataset
+    for key, node in _walk(ds, "dataset"):
+        if isinstance(node, float) and not math.isfinite(node):
+            raise ConfigError(f"{key} must be finite, got {node}")
+    for key in _dist_keys(ds, "dataset"):
+        d = OmegaConf.select(cfg, key)
+        if d.std < 0:
+            raise ConfigError(f"{key}.std must be >= 0, got {d.std}")
+        if d.low is not None and d.high is not None and d.low > d.high:
+            raise ConfigError(f"{key}: low ({d.low}) must be <= high ({d.high})")
+        if (d.low is not None and d.mean < d.low) or (d.high is not None and d.mean > d.high):
+            raise ConfigError(f"{key}.mean {d.mean} lies outside [low, high] = [{d.low}, {d.high}]")
+    if ds.name == "hanging":
+        _check_hanging(ds)
+
+
+def _dist_keys(node: DictConfig, prefix: str) -> list[str]:
+    out = []
+    for k in node.keys():
+        v = node[k]
+        if isinstance(v, DictConfig):
+            if set(v.keys()) == {"mean", "std", "low", "high"}:
+                out.append(f"{prefix}.{k}")
+            else:
+                out.extend(_dist_keys(v, f"{prefix}.{k}"))
+    return out
+
+
+def _check_hanging(ds: DictConfig) -> None:
+    positive = {
+        "dataset.cloth.vertices": ds.cloth.vertices - 1,
+        "dataset.cloth.collision_margin": ds.cloth.collision_margin,
+        "dataset.hanger.profile": ds.hanger.profile,
+        "dataset.camera.width": ds.camera.width,
+        "dataset.camera.height": ds.camera.height,
+        "dataset.camera.fx": ds.camera.fx,
+        "dataset.camera.fy": ds.camera.fy,
+        "dataset.camera.near": ds.camera.near,
+        "dataset.sim.dt": ds.sim.dt,
+        "dataset.sim.substeps": ds.sim.substeps,
+        "dataset.sim.settle_speed": ds.sim.settle_speed,
+        "dataset.sim.settle_check_every": ds.sim.settle_check_every,
+        "dataset.sim.settle_max_time": ds.sim.settle_max_time,
+        "dataset.sim.fps": ds.sim.fps,
+        "dataset.sim.num_samples": ds.sim.num_samples - 1,
+        "dataset.checks.max_attempts": ds.checks.max_attempts,
+        "dataset.checks.max_coordinate": ds.checks.max_coordinate,
+    }
+    for key, value in positive.items():
+        if value <= 0:
+            raise ConfigError(f"{key} must be > {'1' if key.endswith(('vertices', 'num_samples')) else '0'}")
+    if ds.camera.far <= ds.camera.near:
+        raise ConfigError(f"dataset.camera.far ({ds.camera.far}) must exceed near ({ds.camera.near})")
+    for key in ("dataset.grasp.mean", "dataset.grasp.std", "dataset.camera.position", "dataset.camera.euler_xyz"):
+        value = OmegaConf.select(ds, key.removeprefix("dataset."))
+        if len(value) != 3:
+            raise ConfigError(f"{key} must have 3 values, got {len(value)}")
+    if min(ds.grasp.std) < 0:
+        raise ConfigError(f"dataset.grasp.std must be >= 0, got {list(ds.grasp.std)}")
+    if ds.sim.settle_min_time > ds.sim.settle_max_time:
+        raise ConfigError("dataset.sim.settle_min_time must be <= settle_max_time")
+    steps = 1.0 / (ds.sim.fps * ds.sim.dt)
+    if abs(steps - round(steps)) > 1e-6:
+        raise ConfigError(f"1 / (dataset.sim.fps * dataset.sim.dt) must be an integer, got {steps:.4f}")

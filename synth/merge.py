@@ -1,0 +1,21 @@
+"""`python -m synth.merge OUT.h5`: merge the committed shards of a (multirun) synthesis into
+OUT.h5, validate it and print its summary. Refuses when a shard is missing."""
+
+from __future__ import annotations
+
+import sys
+
+from synth.writer import merge
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1 or not args[0].endswith(".h5"):
+        print("usage: python -m synth.merge OUT.h5", file=sys.stderr)
+        return 2
+    merge(args[0])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

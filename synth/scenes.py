@@ -1,0 +1,13 @@
+"""Name -> scene factory for `python -m synth dataset=NAME`."""
+
+from __future__ import annotations
+
+from synth.writer import SceneFactory
+
+
+def factory(name: str) -> SceneFactory:
+    if name == "hanging":
+        from synth.hanging import HangingScene
+
+        return HangingScene
+    raise ValueError(f"unknown dataset {name!r}; expected one of: hanging")

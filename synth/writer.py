@@ -1,0 +1,405 @@
+"""The sharded, resumable, deterministic dataset writer shared by every scene.
+
+Layout while a run is in progress (``out = data/hanging.h5``)::
+
+    data/hanging.h5.parts/manifest.json     the content config and its hash
+    data/hanging.h5.parts/shard-00003.h5    committed shards (written to .tmp, fsynced, renamed)
+    data/hanging.h5.logs/shard-00003.log    one log per committed shard, and run.log
+
+Guarantees:
+
+- Example i is made from its own seed (run seed, i, attempt), so the bytes do not depend on
+  the worker count or on which job made it. Physics failures are redrawn with the next
+  attempt's seed, deterministically, and counted.
+- A shard is either committed whole or absent: a run killed at any moment and rerun with the
+  same command renders only the missing shards and ends byte-identical.
+- The merge writes ``out`` to a temporary file, validates it, and renames it into place; the
+  parts are removed only after that. An existing ``out`` or ``.parts`` written with another
+  configuration is refused unless ``overwrite=true``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import h5py
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from datasets.schema import Field, create_datasets, write_attrs
+from synth.randomization import example_seed
+
+log = logging.getLogger("synth")
+
+
+class PhysicsFailure(RuntimeError):
+    """The simulation left the physically plausible set; ``reason`` is a short tag."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+@dataclass
+class Item:
+    """What a scene returns for one example: arrays keyed by field name (leading axis = rows),
+    a one-line description for the shard log, and non-deterministic timings (never stored)."""
+
+    arrays: dict[str, np.ndarray]
+    note: str = ""
+    cpu_seconds: dict[str, float] = field(default_factory=dict)
+
+
+class Scene(Protocol):
+    """A synthesis scene as the writer sees it."""
+
+    name: str
+    rows_per_item: int
+    isolate: bool  # True: one fresh process per item (PyBullet state leaks between runs)
+
+    def fields(self) -> list[Field]: ...
+    def make(self, index: int, seed: int, attempt: int) -> Item: ...
+    def file_attrs(self) -> dict[str, Any]: ...
+    def validate(self, f: h5py.File, path: str) -> list[str]: ...
+    def summary(self, f: h5py.File) -> dict[str, Any]: ...
+
+
+SceneFactory = Callable[[DictConfig, bool], Scene]
+
+
+def content_config(cfg: DictConfig) -> DictConfig:
+    """The part of the config that determines the bytes (execution keys removed)."""
+    from synth.config import EXECUTION_KEYS
+
+    c = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    for key in EXECUTION_KEYS:
+        c.pop(key, None)
+    return OmegaConf.create(c)
+
+
+def config_hash(content: DictConfig) -> str:
+    return hashlib.sha256(OmegaConf.to_yaml(content, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def generator_string() -> str:
+    """Package version and git revision of the code that wrote a file."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ver = version("laundrylab")
+    except PackageNotFoundError:
+        ver = "0+unknown"
+    root = Path(__file__).resolve().parent.parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev, dirty = "", ""
+    return f"laundrylab {ver} git {rev or 'unknown'}{'+dirty' if dirty else ''}"
+
+
+# ---------------------------------------------------------------------------------------
+# One item with redraws (runs in worker processes)
+
+_SCENE: Scene | None = None
+
+
+def _init_worker(factory: SceneFactory, dataset_yaml: str, randomize: bool) -> None:
+    global _SCENE
+    _SCENE = factory(OmegaConf.create(dataset_yaml), randomize)
+
+
+def make_item(scene: Scene, index: int, seed: int, max_attempts: int) -> tuple[Item, list[str]]:
+    """Item ``index``, redrawn after each physics failure; returns it and the failure reasons."""
+    reasons: list[str] = []
+    for attempt in range(max_attempts):
+        try:
+            item = scene.make(index, example_seed(seed, index, attempt), attempt)
+            return item, reasons
+        except PhysicsFailure as e:
+            reasons.append(e.reason)
+    raise RuntimeError(f"example {index}: physics failed {max_attempts} times in a row ({reasons}); check the scene parameters")
+
+
+def _work(args: tuple[int, int, int]) -> tuple[int, Item, list[str]]:
+    index, seed, max_attempts = args
+    assert _SCENE is not None
+    item, reasons = make_item(_SCENE, index, seed, max_attempts)
+    return index, item, reasons
+
+
+# ---------------------------------------------------------------------------------------
+# Files
+
+
+def _fsync_replace(tmp: Path, final: Path) -> None:
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(tmp, final)
+    dfd = os.open(final.parent, os.O_RDONLY)
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    _fsync_replace(tmp, path)
+
+
+@dataclass
+class Paths:
+    out: Path
+
+    @property
+    def parts(self) -> Path:
+        return self.out.with_name(self.out.name + ".parts")
+
+    @property
+    def logs(self) -> Path:
+        return self.out.with_name(self.out.name + ".logs")
+
+    @property
+    def manifest(self) -> Path:
+        return self.parts / "manifest.json"
+
+    def shard(self, k: int) -> Path:
+        return self.parts / f"shard-{k:05d}.h5"
+
+    def shard_log(self, k: int) -> Path:
+        return self.logs / f"shard-{k:05d}.log"
+
+
+def _stored_hash(path: Path) -> str | None:
+    try:
+        with h5py.File(path, "r") as f:
+            return str(f.attrs.get("config_hash", "")) or None
+    except OSError:
+        return None
+
+
+def _shard_ok(path: Path, chash: str, start: int, stop: int) -> bool:
+    try:
+        with h5py.File(path, "r") as f:
+            return (
+                f.attrs.get("config_hash") == chash
+                and int(f.attrs.get("start", -1)) == start
+                and int(f.attrs.get("stop", -1)) == stop
+                and bool(f.attrs.get("complete", False))
+            )
+    except OSError:
+        return False
+
+
+def _write_shard(path: Path, fields: list[Field], items: list[tuple[Item, list[str]]], start: int, stop: int, chash: str) -> None:
+    rows = sum(len(next(iter(it.arrays.values()))) for it, _ in items)
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        create_datasets(f, fields, rows)
+        r = 0
+        for item, _ in items:
+            k = len(next(iter(item.arrays.values())))
+            for fd in fields:
+                f[fd.name][r : r + k] = item.arrays[fd.name]
+            r += k
+        redraws = [[start + i, reasons] for i, (_, reasons) in enumerate(items) if reasons]
+        write_attrs(f, {"config_hash": chash, "start": start, "stop": stop, "redraws": json.dumps(redraws), "complete": True})
+    _fsync_replace(tmp, path)
+
+
+# ---------------------------------------------------------------------------------------
+# The run
+
+
+def run(cfg: DictConfig, factory: SceneFactory) -> Path | None:
+    """Render (the missing shards of) the dataset described by ``cfg`` and merge it.
+
+    Returns the path of the merged file, or None when this job only rendered shards
+    (multirun job, or ``merge=false``).
+    """
+    from synth.config import Preset
+
+    paths = Paths(Path(cfg.out))
+    content = content_config(cfg)
+    chash = config_hash(content)
+    cfg_yaml = OmegaConf.to_yaml(content, sort_keys=True)
+    randomize = Preset(cfg.preset) is Preset.randomized
+    n = int(cfg.num_examples)
+    size = int(cfg.shard_size)
+    num_shards = (n + size - 1) // size
+
+    if paths.out.exists():
+        existing = _stored_hash(paths.out)
+        if existing == chash and not cfg.overwrite:
+            log.info("%s is complete for this configuration; nothing to do", paths.out)
+            _print_summary(paths.out)
+            return paths.out
+        if not cfg.overwrite:
+            what = "another configuration" if existing else "something that is not a laundrylab dataset"
+            raise FileExistsError(f"{paths.out} exists and was written with {what}; pass overwrite=true to replace it")
+    if cfg.overwrite and cfg.job in (-1, 0):
+        for p in (paths.out, paths.parts, paths.logs):
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.exists():
+                p.unlink()
+    paths.parts.mkdir(parents=True, exist_ok=True)
+    paths.logs.mkdir(parents=True, exist_ok=True)
+    if paths.manifest.exists():
+        old = json.loads(paths.manifest.read_text())
+        if old.get("config_hash") != chash:
+            raise FileExistsError(
+                f"{paths.parts} holds shards of another configuration (hash {old.get('config_hash')}, this is {chash}); "
+                "rerun that command to finish it, or pass overwrite=true"
+            )
+    else:
+        manifest = {"config_hash": chash, "num_shards": num_shards, "shard_size": size, "num_examples": n, "config": cfg_yaml}
+        _write_text_atomic(paths.manifest, json.dumps(manifest, indent=1, sort_keys=True))
+
+    scene = factory(content.dataset, randomize)
+    mine = [k for k in range(num_shards) if cfg.job == -1 or k % cfg.num_jobs == cfg.job]
+    bounds = {k: (k * size, min(n, (k + 1) * size)) for k in mine}
+    for stale in paths.parts.glob("*.tmp"):
+        stale.unlink(missing_ok=True)
+    todo = [k for k in mine if not _shard_ok(paths.shard(k), chash, *bounds[k])]
+    done_items = sum(bounds[k][1] - bounds[k][0] for k in mine if k not in todo)
+    total_items = sum(bounds[k][1] - bounds[k][0] for k in mine)
+    run_log = _run_logger(paths)
+    run_log.info(
+        "start %s: %d examples in %d shards, %d of this job's shards already committed, workers=%d, config %s",
+        paths.out, n, num_shards, len(mine) - len(todo), cfg.workers, chash,
+    )
+    if todo:
+        _render(cfg, scene, factory, OmegaConf.to_yaml(content.dataset), randomize, todo, bounds, paths, chash, done_items, total_items)
+    if cfg.job != -1 or not cfg.merge:
+        run_log.info("job %d done (%d shards); merge with: python -m synth.merge %s", cfg.job, len(mine), paths.out)
+        return None
+    return merge(paths.out)
+
+
+def _render(cfg, scene, factory, dataset_yaml, randomize, todo, bounds, paths, chash, done_items, total_items) -> None:
+    from tqdm import tqdm
+
+    max_attempts = int(cfg.dataset.checks.max_attempts)
+    tasks = [(i, int(cfg.seed), max_attempts) for k in todo for i in range(*bounds[k])]
+    fields = scene.fields()
+    bar = tqdm(total=total_items, initial=done_items, unit="ex", desc=f"synth {scene.name}", disable=not cfg.progress, dynamic_ncols=True, smoothing=0.1)
+    pool = None
+    if cfg.workers > 1 or scene.isolate:
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["synth.writer", type(scene).__module__])
+        pool = ctx.Pool(int(cfg.workers), initializer=_init_worker, initargs=(factory, dataset_yaml, randomize), maxtasksperchild=1 if scene.isolate else None)
+        results = pool.imap(_work, tasks, chunksize=1)
+    else:
+        _init_worker(factory, dataset_yaml, randomize)
+        results = map(_work, tasks)
+    try:
+        it = iter(results)
+        for k in todo:
+            start, stop = bounds[k]
+            items, lines, t0 = [], [], time.perf_counter()
+            for _ in range(start, stop):
+                index, item, reasons = next(it)
+                items.append((item, reasons))
+                cpu = sum(item.cpu_seconds.values())
+                redo = f" redrawn after {reasons}" if reasons else ""
+                lines.append(f"example {index}: {item.note}{redo} cpu {cpu:.3f}s")
+                bar.update(1)
+            _write_shard(paths.shard(k), fields, items, start, stop, chash)
+            lines.append(f"shard {k} [{start}, {stop}) committed in {time.perf_counter() - t0:.1f}s wall")
+            _write_text_atomic(paths.shard_log(k), "\n".join(lines) + "\n")
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+
+
+def _run_logger(paths: Paths) -> logging.Logger:
+    lg = logging.getLogger(f"synth.run.{paths.out}")
+    if not lg.handlers:
+        h = logging.FileHandler(paths.logs / "run.log")
+        h.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
+        lg.addHandler(h)
+        lg.addHandler(logging.StreamHandler(sys.stderr))
+        lg.setLevel(logging.INFO)
+        lg.propagate = False
+    return lg
+
+
+def merge(out: str | Path) -> Path:
+    """Merge the committed shards of ``out`` into ``out`` (validated), then remove the parts."""
+    from synth import scenes
+
+    paths = Paths(Path(out))
+    if not paths.manifest.exists():
+        if paths.out.exists():
+            return paths.out
+        raise FileNotFoundError(f"{paths.manifest}: no shards to merge for {paths.out}")
+    manifest = json.loads(paths.manifest.read_text())
+    chash, size, n = manifest["config_hash"], manifest["shard_size"], manifest["num_examples"]
+    content = OmegaConf.create(manifest["config"])
+    missing = [k for k in range(manifest["num_shards"]) if not _shard_ok(paths.shard(k), chash, k * size, min(n, (k + 1) * size))]
+    if missing:
+        raise RuntimeError(f"{paths.parts}: shards {missing[:20]} are not committed yet; render them first (same command, or the missing multirun jobs)")
+    from synth.config import Preset
+
+    scene = scenes.factory(content.dataset.name)(content.dataset, Preset(content.preset) is Preset.randomized)
+    fields = scene.fields()
+    rows = n * scene.rows_per_item
+    tmp = paths.out.with_name(paths.out.name + ".tmp")
+    redraws: list = []
+    try:
+        with h5py.File(tmp, "w") as f:
+            create_datasets(f, fields, rows)
+            r = 0
+            for k in range(manifest["num_shards"]):
+                with h5py.File(paths.shard(k), "r") as s:
+                    m = s[fields[0].name].shape[0]
+                    for fd in fields:
+                        f[fd.name][r : r + m] = s[fd.name][:]
+                    redraws += json.loads(s.attrs["redraws"])
+                    r += m
+            attrs = dict(scene.file_attrs())
+            attrs.update(config=manifest["config"], config_hash=chash, generator=generator_string())
+            write_attrs(f, attrs)
+            f.attrs["redraws"] = json.dumps(redraws)
+            problems = scene.validate(f, str(paths.out))
+            if problems:
+                raise ValueError("validation failed:\n  " + "\n  ".join(problems))
+            summary = scene.summary(f)
+            f.attrs["summary"] = json.dumps(summary, sort_keys=True)
+            for key, value in summary.items():
+                if isinstance(value, (int, float)):
+                    f.attrs[f"summary_{key}"] = value
+        _fsync_replace(tmp, paths.out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    shutil.rmtree(paths.parts)
+    _run_logger(paths).info("merged %d shards into %s (validated)", manifest["num_shards"], paths.out)
+    _print_summary(paths.out)
+    return paths.out
+
+
+def _print_summary(out: Path) -> None:
+    with h5py.File(out, "r") as f:
+        summary = json.loads(f.attrs.get("summary", "{}"))
+    print(f"summary of {out}:")
+    print(json.dumps(summary, indent=1, sort_keys=True))
