@@ -141,8 +141,9 @@ def validate_hanging(f: h5py.File, path: str | Path = "<file>", chunk: int = 256
     if len(bad):
         problems.append(f"fell disagrees with com_trajectory[:, -1, 2] < t_floor at rows {bad[:10].tolist()}")
     gp = f["grasp_position"][:]
-    if not np.all(np.isfinite(gp)):
-        problems.append("grasp_position contains NaN")
+    known = f["grasp_vertex"][:] >= 0  # -1: unknown (imported public data), position NaN
+    if not np.all(np.isfinite(gp[known])):
+        problems.append("grasp_position contains NaN where grasp_vertex is known")
     for name, ds in f.get("params", {}).items():
         if not np.all(np.isfinite(ds[:])):
             problems.append(f"params/{name} contains NaN")

@@ -51,7 +51,7 @@ class ClothConfig:
     mass: Any = _d(0.5, 0.1, 0.2, 1.0)  # kg, whole cloth
     stiffness: Any = _d(60.0, 10.0, 30.0, 90.0)  # N/m, springElasticStiffness
     bending: Any = _d(0.5, 0.2, 0.05, 1.5)  # springBendingStiffness
-    damping: Any = _d(0.1, 0.03, 0.03, 0.3)  # springDampingStiffness
+    damping: Any = _d(0.05, 0.015, 0.02, 0.15)  # springDampingStiffness
     friction: Any = _d(0.5, 0.1, 0.2, 1.0)  # frictionCoeff (cloth side of the product)
     collision_margin: float = 0.006  # m
     self_collision: bool = False
@@ -67,7 +67,7 @@ class HangerConfig:
     profile: float = 0.04  # m, square section of the extrusion
     span_y: list[float] = field(default_factory=lambda: [-0.54, 0.50])
     span_x: list[float] = field(default_factory=lambda: [-0.27, 0.25])
-    friction: Any = _d(1.0, 0.2, 0.4, 1.6)  # lateralFriction (rigid side of the product)
+    friction: Any = _d(0.25, 0.08, 0.05, 0.6)  # lateralFriction (rigid side of the product)
     x: Any = _d(0.0, 0.01, -0.03, 0.03)
     y: Any = _d(0.0, 0.01, -0.03, 0.03)
     z: Any = _d(0.0, 0.01, -0.03, 0.03)
@@ -111,7 +111,7 @@ class SensorConfig:
 class SimConfig:
     """Integration and the phases of one example (times in simulated seconds)."""
 
-    dt: float = 1.0 / 240.0
+    dt: float = 1.0 / 144.0  # 6 steps per 24 fps frame
     substeps: int = 1
     settle_speed: float = 0.05  # m/s: held cloth counts as still below this max vertex speed
     settle_check_every: float = 0.05  # s

@@ -1,0 +1,47 @@
+"""Fixtures that compose the real Hydra configs and make their own tiny data."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig
+
+from synth.config import register
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = ROOT / "configs"
+register()
+
+#: Overrides that make a hanging example cheap (shorter hold) without changing its nature.
+FAST = ["dataset.sim.settle_max_time=1.0", "dataset.sim.settle_min_time=0.3", "progress=false"]
+
+
+def compose_synth(overrides: list[str] | None = None) -> DictConfig:
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
+        return compose(config_name="synth", overrides=overrides or [])
+
+
+def run_synth(args: list[str], check: bool = True, **kw) -> subprocess.CompletedProcess:
+    """`python -m synth ARGS` in a subprocess, from the repository root."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=ROOT, env=env, capture_output=True, text=True, check=check, **kw)
+
+
+@pytest.fixture(scope="session")
+def tiny_hanging(tmp_path_factory) -> Path:
+    """A 6-example hanging file made by the real CLI (thesis preset, shortened hold)."""
+    out = tmp_path_factory.mktemp("data") / "tiny.h5"
+    run_synth(["num_examples=6", "shard_size=3", "seed=5", f"out={out}", *FAST])
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_randomized(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "tiny_dr.h5"
+    run_synth(["num_examples=4", "shard_size=2", "seed=7", "preset=randomized", f"out={out}", *FAST])
+    return out

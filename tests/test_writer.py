@@ -1,0 +1,156 @@
+"""The writer: schema, determinism across worker counts, SIGKILL resume, refusals, multirun."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from datasets.schema import open_checked, validate_hanging
+from synth.hanging import PARAM_NAMES
+from tests.conftest import FAST, ROOT, run_synth
+
+BASE = ["num_examples=4", "shard_size=2", "seed=9", *FAST]
+
+
+def sha(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ref") / "ref.h5"
+    run_synth([*BASE, f"out={out}", "workers=1"])
+    return out
+
+
+def test_schema_is_as_published(tiny_hanging):
+    with open_checked(tiny_hanging) as f:
+        n = 6
+        assert f["depth"].shape == (n, 240, 320) and f["depth"].dtype == np.float32
+        assert f["com_trajectory"].shape == (n, 51, 3) and f["com_trajectory"].dtype == np.float32
+        assert f["fell"].dtype == np.uint8 and f["grasp_vertex"].dtype == np.int32
+        assert f["grasp_position"].shape == (n, 3) and f["grasp_position"].dtype == np.float32
+        assert f["seed"].dtype == np.int64
+        assert sorted(f["params"]) == sorted(PARAM_NAMES)
+        assert all(f["params"][p].dtype == np.float32 and f["params"][p].shape == (n,) for p in PARAM_NAMES)
+        assert f.attrs["schema_version"] == 1
+        assert tuple(f.attrs["camera_intrinsics"]) == (288.6, 288.6, 160.0, 120.0, 320.0, 240.0)
+        pose = np.asarray(f.attrs["camera_pose"])
+        assert pose.shape == (4, 4) and np.allclose(pose[:3, 3], [0.864, 1.036, 0.873])
+        assert f.attrs["t_floor"] == pytest.approx(0.81) and f.attrs["fps"] == 24
+        cfg = yaml.safe_load(f.attrs["config"])
+        assert cfg["num_examples"] == 6 and cfg["dataset"]["name"] == "hanging" and "workers" not in cfg
+        assert "laundrylab" in f.attrs["generator"]
+        summary = json.loads(f.attrs["summary"])
+        assert summary["num_examples"] == 6 and 0 <= summary["hanged_fraction"] <= 1
+        assert f.attrs["summary_hanged_fraction"] == summary["hanged_fraction"]
+        depth = f["depth"][:]
+        assert np.isfinite(depth).all() and depth.max() == 100.0 and depth.min() > 0.1
+        com = f["com_trajectory"][:]
+        assert np.array_equal(f["fell"][:], (com[:, -1, 2] < 0.81).astype(np.uint8))
+        # row 0 is the moment of release: the held cloth is above the floor, well clear of it
+        assert (com[:, 0, 2] > 0.5).all()
+        assert validate_hanging(f) == []
+    assert not Path(str(tiny_hanging) + ".parts").exists()
+    assert (Path(str(tiny_hanging) + ".logs") / "shard-00001.log").read_text().count("example ") == 3
+
+
+def test_same_bytes_for_any_worker_count(reference, tmp_path):
+    out = tmp_path / "w2.h5"
+    run_synth([*BASE, f"out={out}", "workers=2"])
+    assert sha(out) == sha(reference)
+
+
+def test_rerun_of_a_complete_file_does_nothing_and_other_config_is_refused(reference):
+    before = sha(reference)
+    r = run_synth([*BASE, f"out={reference}"])
+    assert "nothing to do" in r.stderr + r.stdout
+    r = run_synth([*BASE, f"out={reference}", "seed=10"], check=False)
+    assert r.returncode != 0 and "overwrite=true" in r.stderr
+    assert sha(reference) == before
+
+
+def test_overwrite_replaces_and_stale_parts_of_another_config_are_refused(tmp_path):
+    out = tmp_path / "o.h5"
+    parts = Path(str(out) + ".parts")
+    parts.mkdir()
+    (parts / "manifest.json").write_text(json.dumps({"config_hash": "0123456789abcdef"}))
+    r = run_synth([*BASE, f"out={out}"], check=False)
+    assert r.returncode != 0 and "another configuration" in r.stderr and not out.exists()
+    run_synth([*BASE, f"out={out}", "overwrite=true", "num_examples=2"])
+    with h5py.File(out) as f:
+        assert f["depth"].shape[0] == 2
+
+
+def test_sigkill_at_any_moment_then_rerun_ends_identical(reference, tmp_path):
+    out = tmp_path / "k.h5"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # kill once right after the first shard is committed, once at an arbitrary early moment
+    for trigger in ("shard", 1.2):
+        cmd = [sys.executable, "-m", "synth", *BASE, f"out={out}", "workers=2"]
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        t0 = time.time()
+        while proc.poll() is None and time.time() - t0 < 120:
+            if trigger == "shard" and (Path(str(out) + ".parts") / "shard-00000.h5").exists():
+                break
+            if trigger != "shard" and time.time() - t0 > trigger:
+                break
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert not out.exists() or sha(out) == sha(reference)
+    r = run_synth([*BASE, f"out={out}", "workers=1"])
+    assert sha(out) == sha(reference), r.stderr
+
+
+def test_multirun_jobs_then_merge_equal_a_single_run(reference, tmp_path):
+    out = tmp_path / "m.h5"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "synth", "-m", *BASE, f"out={out}", "job=0,1", "num_jobs=2", "merge=false"]
+    subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True)
+    assert not out.exists() and len(list(Path(str(out) + ".parts").glob("shard-*.h5"))) == 2
+    subprocess.run([sys.executable, "-m", "synth.merge", str(out)], cwd=ROOT, env=env, check=True, capture_output=True)
+    assert sha(out) == sha(reference)
+
+
+def test_merge_refuses_when_a_shard_is_missing(tmp_path):
+    out = tmp_path / "p.h5"
+    run_synth([*BASE, f"out={out}", "job=0", "num_jobs=2"])
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-m", "synth.merge", str(out)], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert r.returncode != 0 and "not committed" in r.stderr and not out.exists()
+
+
+def test_physics_failures_are_redrawn_deterministically_and_counted(tmp_path):
+    # A floor tolerance below the cloth's resting height turns every fall into a "failure".
+    args = ["num_examples=3", "shard_size=3", "seed=2", *FAST, "dataset.checks.floor_tolerance=-0.02"]
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    run_synth([*args, f"out={a}", "workers=1"])
+    run_synth([*args, f"out={b}", "workers=2"])
+    assert sha(a) == sha(b)
+    with h5py.File(a) as f:
+        summary = json.loads(f.attrs["summary"])
+        assert summary["redraws_by_reason"].get("below_floor", 0) > 0
+        assert (f["fell"][:] == 0).all()  # only draws that stayed up survived
+        assert f["diagnostics/attempts"][:].max() > 1
+
+
+def test_validation_catches_labels_that_disagree(tiny_hanging, tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(Path(tiny_hanging).read_bytes())
+    with h5py.File(bad, "r+") as f:
+        f["fell"][0] = 1 - f["fell"][0]
+        f["com_trajectory"][1, 5, 0] = np.nan
+    with h5py.File(bad) as f:
+        problems = " ".join(validate_hanging(f, str(bad)))
+    assert "fell disagrees" in problems and "NaN" in problems
