@@ -109,18 +109,25 @@ def import_dataset(src: str | Path, out: str | Path) -> Path:
             f["grasp_position"][:] = np.nan
             f["seed"][:] = -1
             f["source_id"][:] = np.asarray(ids, np.int64)
-            config = {"source": "zenodo:10.5281/zenodo.3932102", "source_dir": str(src.resolve()), "num_examples": len(ids),
-                      "dataset": {"camera": {"near": NEAR, "far": FAR}}}
-            write_attrs(f, {
-                "schema_version": HANGING_SCHEMA_VERSION,
-                "dataset": "hanging",
-                "camera_intrinsics": CAMERA.as_array(),
-                "camera_pose": pose_from_blender(CAMERA_POSITION, CAMERA_EULER_XYZ),
-                "t_floor": T_FLOOR,
-                "fps": FPS,
-                "config": yaml.safe_dump(config, sort_keys=True),
-                "generator": "laundrylab datasets.zenodo importer",
-            })
+            config = {
+                "source": "zenodo:10.5281/zenodo.3932102",
+                "source_dir": str(src.resolve()),
+                "num_examples": len(ids),
+                "dataset": {"camera": {"near": NEAR, "far": FAR}},
+            }
+            write_attrs(
+                f,
+                {
+                    "schema_version": HANGING_SCHEMA_VERSION,
+                    "dataset": "hanging",
+                    "camera_intrinsics": CAMERA.as_array(),
+                    "camera_pose": pose_from_blender(CAMERA_POSITION, CAMERA_EULER_XYZ),
+                    "t_floor": T_FLOOR,
+                    "fps": FPS,
+                    "config": yaml.safe_dump(config, sort_keys=True),
+                    "generator": "laundrylab datasets.zenodo importer",
+                },
+            )
         os.replace(tmp, out)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -134,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m datasets.zenodo SRC_DIR OUT.h5", file=sys.stderr)
         return 2
     out = import_dataset(args[0], args[1])
-    from datasets.hanging import make_split
+    from datasets.splits import make_split
 
     make_split(out)
     with h5py.File(out, "r") as f:

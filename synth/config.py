@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Optional
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
@@ -34,8 +34,8 @@ class Dist:
 
     mean: float = MISSING
     std: float = 0.0
-    low: Optional[float] = None
-    high: Optional[float] = None
+    low: float | None = None
+    high: float | None = None
 
 
 def _d(mean: float, std: float = 0.0, low: float | None = None, high: float | None = None) -> Any:

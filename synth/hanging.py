@@ -26,7 +26,6 @@ import numpy as np
 from omegaconf import DictConfig
 
 from datasets.schema import HANGING_SCHEMA_VERSION, Field, hanging_fields, validate_hanging
-
 from pipelines.geometry import (
     Intrinsics,
     euler_xyz_matrix,
@@ -418,6 +417,11 @@ class HangingScene:
     def summary(self, f) -> dict:
         return hanging_summary(f)
 
+    def finalize(self, path) -> None:
+        from datasets.splits import make_split
+
+        make_split(path)
+
 
 def hanging_summary(f) -> dict:
     """Hanged fraction, redraws by reason and per-parameter statistics of a hanging file."""
@@ -430,7 +434,12 @@ def hanging_summary(f) -> dict:
     params = {}
     for name, ds in sorted(f["params"].items()):
         v = ds[:].astype(np.float64)
-        params[name] = {"mean": round(float(v.mean()), 6), "std": round(float(v.std()), 6), "min": round(float(v.min()), 6), "max": round(float(v.max()), 6)}
+        params[name] = {
+            "mean": round(float(v.mean()), 6),
+            "std": round(float(v.std()), 6),
+            "min": round(float(v.min()), 6),
+            "max": round(float(v.max()), 6),
+        }
     settle = f["diagnostics/settle_time"][:]
     return {
         "num_examples": int(len(fell)),

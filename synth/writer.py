@@ -29,9 +29,10 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Protocol
 
 import h5py
 import numpy as np
@@ -73,6 +74,7 @@ class Scene(Protocol):
     def file_attrs(self) -> dict[str, Any]: ...
     def validate(self, f: h5py.File, path: str) -> list[str]: ...
     def summary(self, f: h5py.File) -> dict[str, Any]: ...
+    def finalize(self, path: Path) -> None: ...
 
 
 SceneFactory = Callable[[DictConfig, bool], Scene]
@@ -102,8 +104,12 @@ def generator_string() -> str:
         ver = "0+unknown"
     root = Path(__file__).resolve().parent.parent
     try:
-        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         rev, dirty = "", ""
     return f"laundrylab {ver} git {rev or 'unknown'}{'+dirty' if dirty else ''}"
@@ -283,7 +289,12 @@ def run(cfg: DictConfig, factory: SceneFactory) -> Path | None:
     run_log = _run_logger(paths)
     run_log.info(
         "start %s: %d examples in %d shards, %d of this job's shards already committed, workers=%d, config %s",
-        paths.out, n, num_shards, len(mine) - len(todo), cfg.workers, chash,
+        paths.out,
+        n,
+        num_shards,
+        len(mine) - len(todo),
+        cfg.workers,
+        chash,
     )
     if todo:
         _render(cfg, scene, factory, OmegaConf.to_yaml(content.dataset), randomize, todo, bounds, paths, chash, done_items, total_items)
@@ -299,12 +310,25 @@ def _render(cfg, scene, factory, dataset_yaml, randomize, todo, bounds, paths, c
     max_attempts = int(cfg.dataset.checks.max_attempts)
     tasks = [(i, int(cfg.seed), max_attempts) for k in todo for i in range(*bounds[k])]
     fields = scene.fields()
-    bar = tqdm(total=total_items, initial=done_items, unit="ex", desc=f"synth {scene.name}", disable=not cfg.progress, dynamic_ncols=True, smoothing=0.1)
+    bar = tqdm(
+        total=total_items,
+        initial=done_items,
+        unit="ex",
+        desc=f"synth {scene.name}",
+        disable=not cfg.progress,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
     pool = None
     if cfg.workers > 1 or scene.isolate:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["synth.writer", type(scene).__module__])
-        pool = ctx.Pool(int(cfg.workers), initializer=_init_worker, initargs=(factory, dataset_yaml, randomize), maxtasksperchild=1 if scene.isolate else None)
+        pool = ctx.Pool(
+            int(cfg.workers),
+            initializer=_init_worker,
+            initargs=(factory, dataset_yaml, randomize),
+            maxtasksperchild=1 if scene.isolate else None,
+        )
         results = pool.imap(_work, tasks, chunksize=1)
     else:
         _init_worker(factory, dataset_yaml, randomize)
@@ -357,7 +381,9 @@ def merge(out: str | Path) -> Path:
     content = OmegaConf.create(manifest["config"])
     missing = [k for k in range(manifest["num_shards"]) if not _shard_ok(paths.shard(k), chash, k * size, min(n, (k + 1) * size))]
     if missing:
-        raise RuntimeError(f"{paths.parts}: shards {missing[:20]} are not committed yet; render them first (same command, or the missing multirun jobs)")
+        raise RuntimeError(
+            f"{paths.parts}: shards {missing[:20]} are not committed yet; render them first (same command, or the missing multirun jobs)"
+        )
     from synth.config import Preset
 
     scene = scenes.factory(content.dataset.name)(content.dataset, Preset(content.preset) is Preset.randomized)
@@ -393,6 +419,7 @@ def merge(out: str | Path) -> Path:
         tmp.unlink(missing_ok=True)
         raise
     shutil.rmtree(paths.parts)
+    scene.finalize(paths.out)
     _run_logger(paths).info("merged %d shards into %s (validated)", manifest["num_shards"], paths.out)
     _print_summary(paths.out)
     return paths.out

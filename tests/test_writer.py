@@ -62,6 +62,7 @@ def test_schema_is_as_published(tiny_hanging):
         assert (com[:, 0, 2] > 0.5).all()
         assert validate_hanging(f) == []
     assert not Path(str(tiny_hanging) + ".parts").exists()
+    assert Path(str(tiny_hanging) + ".split.json").exists()
     assert (Path(str(tiny_hanging) + ".logs") / "shard-00001.log").read_text().count("example ") == 3
 
 
@@ -96,6 +97,7 @@ def test_sigkill_at_any_moment_then_rerun_ends_identical(reference, tmp_path):
     out = tmp_path / "k.h5"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     # kill once right after the first shard is committed, once at an arbitrary early moment
+    killed_running = []
     for trigger in ("shard", 1.2):
         cmd = [sys.executable, "-m", "synth", *BASE, f"out={out}", "workers=2"]
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
@@ -106,9 +108,11 @@ def test_sigkill_at_any_moment_then_rerun_ends_identical(reference, tmp_path):
             if trigger != "shard" and time.time() - t0 > trigger:
                 break
             time.sleep(0.02)
+        killed_running.append(proc.poll() is None)
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    assert not out.exists() or sha(out) == sha(reference)
+    assert all(killed_running)
+    assert not out.exists()
     r = run_synth([*BASE, f"out={out}", "workers=1"])
     assert sha(out) == sha(reference), r.stderr
 
@@ -154,3 +158,37 @@ def test_validation_catches_labels_that_disagree(tiny_hanging, tmp_path):
     with h5py.File(bad) as f:
         problems = " ".join(validate_hanging(f, str(bad)))
     assert "fell disagrees" in problems and "NaN" in problems
+
+
+def test_self_collision_runs_one_process_per_example_and_stays_deterministic(tmp_path):
+    # self-collision leaks state between runs of one process (measured): the writer isolates
+    # every example in a fresh forkserver child, so worker count and order do not matter.
+    args = ["num_examples=3", "shard_size=3", "seed=4", *FAST, "dataset.cloth.self_collision=true"]
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    run_synth([*args, f"out={a}", "workers=1"])
+    run_synth([*args, f"out={b}", "workers=2"])
+    assert sha(a) == sha(b)
+
+
+@pytest.mark.slow
+def test_sigkill_at_many_moments_including_the_merge(reference, tmp_path):
+    out = tmp_path / "many.h5"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for delay in (0.3, 0.8, 1.6, 2.4, 3.2, 4.0, 4.6, 5.2):
+        if out.exists():
+            break
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "synth", *BASE, f"out={out}", "workers=2"],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        time.sleep(delay)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        assert not out.exists() or sha(out) == sha(reference)
+    run_synth([*BASE, f"out={out}", "workers=1"])
+    assert sha(out) == sha(reference)

@@ -1,0 +1,96 @@
+"""The thesis split of a hanging file, saved next to it (no torch needed).
+
+The split (thesis 7.1.1.2): stratified on ``fell``, 20% test, then 20% of the rest validation,
+fixed seed. It is saved next to the data as ``<file>.split.json`` and checked against the file
+it was made for (number of examples and content hash) when loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from datasets.schema import open_checked
+
+SPLIT_SEED = 0
+TEST_FRACTION = 0.2
+VAL_FRACTION = 0.2
+
+
+def split_path(path: str | Path) -> Path:
+    path = Path(path)
+    return path.with_name(path.name + ".split.json")
+
+
+def stratified_split(
+    labels: np.ndarray, seed: int = SPLIT_SEED, test: float = TEST_FRACTION, val: float = VAL_FRACTION
+) -> dict[str, np.ndarray]:
+    """Indices of train / val / test: per class, ``test`` of the examples go to test, then
+    ``val`` of the remaining to validation (rounded per class); sorted within each part."""
+    labels = np.asarray(labels)
+    if labels.ndim != 1 or len(labels) == 0:
+        raise ValueError(f"labels must be a non-empty 1-D array, got shape {labels.shape}")
+    rng = np.random.default_rng(seed)
+    parts: dict[str, list[np.ndarray]] = {"train": [], "val": [], "test": []}
+    for c in np.unique(labels):
+        idx = rng.permutation(np.flatnonzero(labels == c))
+        n_test = int(round(test * len(idx)))
+        rest = idx[n_test:]
+        n_val = int(round(val * len(rest)))
+        parts["test"].append(idx[:n_test])
+        parts["val"].append(rest[:n_val])
+        parts["train"].append(rest[n_val:])
+    return {k: np.sort(np.concatenate(v)).astype(np.int64) for k, v in parts.items()}
+
+
+def _fingerprint(f: h5py.File) -> str:
+    """Content identity of a hanging file: its config hash, else a hash of the labels."""
+    if "config_hash" in f.attrs:
+        return str(f.attrs["config_hash"])
+    return hashlib.sha256(f["fell"][:].tobytes() + f["com_trajectory"][:, -1].tobytes()).hexdigest()[:16]
+
+
+def make_split(path: str | Path, seed: int = SPLIT_SEED) -> dict[str, np.ndarray]:
+    """Compute the thesis split of ``path`` and write it next to it (atomically)."""
+    with open_checked(path) as f:
+        fell = f["fell"][:]
+        fp = _fingerprint(f)
+    split = stratified_split(fell, seed)
+    doc = {
+        "dataset": Path(path).name,
+        "fingerprint": fp,
+        "num_examples": int(len(fell)),
+        "stratify": "fell",
+        "seed": seed,
+        "test_fraction": TEST_FRACTION,
+        "val_fraction": VAL_FRACTION,
+        **{k: v.tolist() for k, v in split.items()},
+    }
+    out = split_path(path)
+    tmp = out.with_name(out.name + f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(doc))
+    os.replace(tmp, out)
+    return split
+
+
+def load_split(path: str | Path) -> dict[str, np.ndarray]:
+    """The saved split of ``path`` (made on first use); ValueError if it belongs to another file."""
+    sp = split_path(path)
+    if not sp.exists():
+        return make_split(path)
+    doc = json.loads(sp.read_text())
+    with open_checked(path) as f:
+        n, fp = f["fell"].shape[0], _fingerprint(f)
+    if doc.get("num_examples") != n or doc.get("fingerprint") != fp:
+        raise ValueError(
+            f"{sp}: split made for another dataset (n={doc.get('num_examples')}, fingerprint {doc.get('fingerprint')}); "
+            f"{path} has n={n}, fingerprint {fp}. Delete the split file to remake it."
+        )
+    return {k: np.asarray(doc[k], np.int64) for k in ("train", "val", "test")}
+
+
