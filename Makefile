@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WORKERS ?= 2
 
-.PHONY: install test demo synth lint bench clean
+.PHONY: install test demo synth lint bench
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -22,7 +22,8 @@ test: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python -m synth num_examples=300 seed=0 out=reports/demo/hanging.h5 workers=$(WORKERS) overwrite=true
 	$(BIN)/python -m synth.preview reports/demo/hanging.h5 out=reports/demo/preview.png
-	@echo "demo: dataset reports/demo/hanging.h5, preview reports/demo/preview.png, summary printed above"
+	$(BIN)/python -m synth.summary reports/demo/hanging.h5 out=reports/demo/summary.json > /dev/null
+	@echo "demo: dataset reports/demo/hanging.h5, preview reports/demo/preview.png, summary reports/demo/summary.json"
 
 synth: $(STAMP)
 	$(BIN)/python -m synth dataset=hanging preset=thesis num_examples=15000 seed=0 out=data/hanging.h5 workers=$(WORKERS)

@@ -5,7 +5,7 @@ defaults:
   - dataset: hanging
   - _self_
   - override hydra/job_logging: stdout
-  - override hydra/launcher: joblib
+  - override hydra/launcher: joblib   # multirun: one job per core; slurm: hydra/launcher=slurm
 
 preset: thesis        # thesis | randomized
 num_examples: 100
@@ -26,5 +26,3 @@ hydra:
   sweep:
     dir: ${out}.logs/multirun
     subdir: ${hydra.job.num}
-  launcher:
-    n_jobs: 2

@@ -281,8 +281,8 @@ def run(cfg: DictConfig, factory: SceneFactory) -> Path | None:
     scene = factory(content.dataset, randomize)
     mine = [k for k in range(num_shards) if cfg.job == -1 or k % cfg.num_jobs == cfg.job]
     bounds = {k: (k * size, min(n, (k + 1) * size)) for k in mine}
-    for stale in paths.parts.glob("*.tmp"):
-        stale.unlink(missing_ok=True)
+    for k in mine:  # only this job's: other multirun jobs may be writing theirs right now
+        paths.shard(k).with_name(paths.shard(k).name + ".tmp").unlink(missing_ok=True)
     todo = [k for k in mine if not _shard_ok(paths.shard(k), chash, *bounds[k])]
     done_items = sum(bounds[k][1] - bounds[k][0] for k in mine if k not in todo)
     total_items = sum(bounds[k][1] - bounds[k][0] for k in mine)

@@ -29,7 +29,10 @@ def compose_synth(overrides: list[str] | None = None) -> DictConfig:
 def run_synth(args: list[str], check: bool = True, **kw) -> subprocess.CompletedProcess:
     """`python -m synth ARGS` in a subprocess, from the repository root."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=ROOT, env=env, capture_output=True, text=True, check=check, **kw)
+    r = subprocess.run([sys.executable, "-m", "synth", *args], cwd=ROOT, env=env, capture_output=True, text=True, **kw)
+    if check and r.returncode != 0:
+        raise AssertionError(f"python -m synth {' '.join(args)} failed ({r.returncode}):\n{r.stderr[-3000:]}")
+    return r
 
 
 @pytest.fixture(scope="session")

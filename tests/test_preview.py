@@ -21,3 +21,15 @@ def test_preview_draws_a_png(tiny_hanging, tmp_path):
         env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
     )
     assert r.returncode != 0 and "bogus" in r.stderr
+
+
+def test_summary_prints_and_saves(tiny_hanging, tmp_path, capsys):
+    import json
+
+    from synth.summary import main
+
+    out = tmp_path / "s" / "summary.json"
+    assert main([str(tiny_hanging), f"out={out}"]) == 0
+    saved = json.loads(out.read_text())
+    assert saved["num_examples"] == 6 and json.loads(capsys.readouterr().out) == saved
+    assert main(["nope.txt"]) == 2

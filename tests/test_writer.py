@@ -121,9 +121,11 @@ def test_multirun_jobs_then_merge_equal_a_single_run(reference, tmp_path):
     out = tmp_path / "m.h5"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     cmd = [sys.executable, "-m", "synth", "-m", *BASE, f"out={out}", "job=0,1", "num_jobs=2", "merge=false"]
-    subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True)
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
     assert not out.exists() and len(list(Path(str(out) + ".parts").glob("shard-*.h5"))) == 2
-    subprocess.run([sys.executable, "-m", "synth.merge", str(out)], cwd=ROOT, env=env, check=True, capture_output=True)
+    r = subprocess.run([sys.executable, "-m", "synth.merge", str(out)], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
     assert sha(out) == sha(reference)
 
 
@@ -192,3 +194,43 @@ def test_sigkill_at_many_moments_including_the_merge(reference, tmp_path):
         assert not out.exists() or sha(out) == sha(reference)
     run_synth([*BASE, f"out={out}", "workers=1"])
     assert sha(out) == sha(reference)
+
+
+def test_randomized_preset_draws_and_stores_every_parameter(tiny_randomized, tiny_hanging):
+    from tests.conftest import compose_synth
+
+    cfg = compose_synth(["preset=randomized"]).dataset
+    bounds = {
+        "cloth_side": cfg.cloth.side,
+        "cloth_mass": cfg.cloth.mass,
+        "cloth_stiffness": cfg.cloth.stiffness,
+        "cloth_bending": cfg.cloth.bending,
+        "cloth_damping": cfg.cloth.damping,
+        "cloth_friction": cfg.cloth.friction,
+        "hanger_friction": cfg.hanger.friction,
+        "hanger_yaw": cfg.hanger.yaw,
+        "camera_dx": cfg.camera.dx,
+        "sensor_noise_scale": cfg.sensor.noise_scale,
+        "sensor_grazing_deg": cfg.sensor.grazing_deg,
+    }
+    with h5py.File(tiny_randomized) as f, h5py.File(tiny_hanging) as g:
+        for name, d in bounds.items():
+            v = f["params"][name][:]
+            assert len(np.unique(v)) == len(v), name  # drawn per example
+            assert (v >= np.float32(d.low)).all() and (v <= np.float32(d.high)).all(), name
+            assert (g["params"][name][:] == np.float32(d.mean)).all(), name  # thesis: nominal
+        assert (f["params/sensor_enabled"][:] == 1).all() and (g["params/sensor_enabled"][:] == 0).all()
+        # the sensor model drops pixels on the cloth and rack: more far-clip pixels than without
+        assert validate_hanging(f) == []
+
+
+def test_slurm_and_joblib_launcher_configs_compose():
+    from hydra import compose, initialize_config_dir
+
+    from tests.conftest import CONFIGS
+
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
+        slurm = compose(config_name="synth", overrides=["hydra/launcher=slurm"], return_hydra_config=True)
+        local = compose(config_name="synth", return_hydra_config=True)
+    assert "SlurmLauncher" in slurm.hydra.launcher._target_ and slurm.hydra.launcher.cpus_per_task == 1
+    assert "JoblibLauncher" in local.hydra.launcher._target_
