@@ -116,8 +116,13 @@ def _check_layout(f: h5py.File, path: Path, kind: str) -> None:
 
 
 def validate_hanging(f: h5py.File, path: str | Path = "<file>", chunk: int = 256) -> list[str]:
-    """Content checks of a complete hanging file: no NaN, depth within [near, far], labels
-    that agree with the trajectories. Returns the list of problems (empty when valid)."""
+    """Checks of a complete hanging file: the layout of `open_checked` (shapes, dtypes,
+    lengths), then the content: no NaN, depth within [near, far], labels that agree with the
+    trajectories. Returns the list of problems (empty when valid)."""
+    try:
+        _check_layout(f, Path(path), "hanging")
+    except ValueError as e:
+        return [str(e)]
     problems: list[str] = []
     n = f["depth"].shape[0]
     t_floor = float(f.attrs["t_floor"])

@@ -1,6 +1,6 @@
 """Import the public hanging dataset (Zenodo, doi 10.5281/zenodo.3932102) into our schema.
 
-``python -m datasets.zenodo SRC_DIR OUT.h5``
+``python -m datasets.zenodo SRC_DIR OUT.h5 [--overwrite]``
 
 The public layout holds, per example id i (ids need not be contiguous):
 ``img-{i}.exr0200.exr`` (float32 depth in channel R, 240 x 320; Blender may also write G, B,
@@ -82,9 +82,16 @@ def scan(src: str | Path) -> list[int]:
     return ids
 
 
-def import_dataset(src: str | Path, out: str | Path) -> Path:
-    """Write ``out`` (our hanging schema, version 1) from the public layout in ``src``."""
+def import_dataset(src: str | Path, out: str | Path, overwrite: bool = False, progress: bool = True) -> Path:
+    """Write ``out`` (our hanging schema, version 1) from the public layout in ``src``.
+    An existing ``out`` is refused unless ``overwrite``."""
+    from tqdm import tqdm
+
     src, out = Path(src), Path(out)
+    if out.exists() and not overwrite:
+        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
+    if out.suffix != ".h5":
+        raise ValueError(f"output must be an .h5 file, got {out}")
     ids = scan(src)
     fields = [
         Field("depth", (CAMERA.height, CAMERA.width), "float32", compress=True),
@@ -100,7 +107,7 @@ def import_dataset(src: str | Path, out: str | Path) -> Path:
     try:
         with h5py.File(tmp, "w") as f:
             create_datasets(f, fields, len(ids))
-            for row, i in enumerate(ids):
+            for row, i in enumerate(tqdm(ids, unit="ex", desc="import", disable=not progress)):
                 f["depth"][row] = _read_depth(src / f"img-{i}.exr0200.exr")
                 traj = _read_trajectory(src / f"img-{i}.csv")
                 f["com_trajectory"][row] = traj
@@ -137,10 +144,12 @@ def import_dataset(src: str | Path, out: str | Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    overwrite = "--overwrite" in args
+    args = [a for a in args if a != "--overwrite"]
     if len(args) != 2:
-        print("usage: python -m datasets.zenodo SRC_DIR OUT.h5", file=sys.stderr)
+        print("usage: python -m datasets.zenodo SRC_DIR OUT.h5 [--overwrite]", file=sys.stderr)
         return 2
-    out = import_dataset(args[0], args[1])
+    out = import_dataset(args[0], args[1], overwrite=overwrite)
     from datasets.splits import make_split
 
     make_split(out)

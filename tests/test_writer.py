@@ -26,6 +26,15 @@ def sha(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def same_bytes_for_one_and_two_workers(args: list[str], tmp_path: Path) -> Path:
+    """Render ``args`` with workers=1 and workers=2; assert identical files; return the first."""
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    run_synth([*args, f"out={a}", "workers=1"])
+    run_synth([*args, f"out={b}", "workers=2"])
+    assert sha(a) == sha(b)
+    return a
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ref") / "ref.h5"
@@ -140,10 +149,7 @@ def test_merge_refuses_when_a_shard_is_missing(tmp_path):
 def test_physics_failures_are_redrawn_deterministically_and_counted(tmp_path):
     # A floor tolerance below the cloth's resting height turns every fall into a "failure".
     args = ["num_examples=3", "shard_size=3", "seed=2", *FAST, "dataset.checks.floor_tolerance=-0.02"]
-    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
-    run_synth([*args, f"out={a}", "workers=1"])
-    run_synth([*args, f"out={b}", "workers=2"])
-    assert sha(a) == sha(b)
+    a = same_bytes_for_one_and_two_workers(args, tmp_path)
     with h5py.File(a) as f:
         summary = json.loads(f.attrs["summary"])
         assert summary["redraws_by_reason"].get("below_floor", 0) > 0
@@ -165,11 +171,7 @@ def test_validation_catches_labels_that_disagree(tiny_hanging, tmp_path):
 def test_self_collision_runs_one_process_per_example_and_stays_deterministic(tmp_path):
     # self-collision leaks state between runs of one process (measured): the writer isolates
     # every example in a fresh forkserver child, so worker count and order do not matter.
-    args = ["num_examples=3", "shard_size=3", "seed=4", *FAST, "dataset.cloth.self_collision=true"]
-    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
-    run_synth([*args, f"out={a}", "workers=1"])
-    run_synth([*args, f"out={b}", "workers=2"])
-    assert sha(a) == sha(b)
+    same_bytes_for_one_and_two_workers(["num_examples=3", "shard_size=3", "seed=4", *FAST, "dataset.cloth.self_collision=true"], tmp_path)
 
 
 @pytest.mark.slow

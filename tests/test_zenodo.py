@@ -49,6 +49,9 @@ def test_import_reads_the_public_layout(public, tmp_path):
         assert f["fell"][:].tolist() == [1, 0, 1]
         assert (f["grasp_vertex"][:] == -1).all() and np.isnan(f["grasp_position"][:]).all()
     assert sum(len(v) for v in load_split(out).values()) == 3
+    with pytest.raises(FileExistsError, match="--overwrite"):
+        main([str(src), str(out)])
+    assert main([str(src), str(out), "--overwrite"]) == 0
 
 
 def test_import_refuses_bad_input_and_leaves_nothing(public, tmp_path):
