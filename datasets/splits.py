@@ -48,7 +48,7 @@ def stratified_split(
     return {k: np.sort(np.concatenate(v)).astype(np.int64) for k, v in parts.items()}
 
 
-def _fingerprint(f: h5py.File) -> str:
+def fingerprint(f: h5py.File) -> str:
     """Content identity of a hanging file: its config hash, else a hash of the labels."""
     if "config_hash" in f.attrs:
         return str(f.attrs["config_hash"])
@@ -59,7 +59,7 @@ def make_split(path: str | Path, seed: int = SPLIT_SEED) -> dict[str, np.ndarray
     """Compute the thesis split of ``path`` and write it next to it (atomically)."""
     with open_checked(path) as f:
         fell = f["fell"][:]
-        fp = _fingerprint(f)
+        fp = fingerprint(f)
     split = stratified_split(fell, seed)
     doc = {
         "dataset": Path(path).name,
@@ -85,12 +85,10 @@ def load_split(path: str | Path) -> dict[str, np.ndarray]:
         return make_split(path)
     doc = json.loads(sp.read_text())
     with open_checked(path) as f:
-        n, fp = f["fell"].shape[0], _fingerprint(f)
+        n, fp = f["fell"].shape[0], fingerprint(f)
     if doc.get("num_examples") != n or doc.get("fingerprint") != fp:
         raise ValueError(
             f"{sp}: split made for another dataset (n={doc.get('num_examples')}, fingerprint {doc.get('fingerprint')}); "
             f"{path} has n={n}, fingerprint {fp}. Delete the split file to remake it."
         )
     return {k: np.asarray(doc[k], np.int64) for k in ("train", "val", "test")}
-
-

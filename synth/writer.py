@@ -26,7 +26,6 @@ import logging
 import multiprocessing as mp
 import os
 import shutil
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -38,6 +37,7 @@ import h5py
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from datasets.provenance import generator_string
 from datasets.schema import Field, create_datasets, write_attrs
 from synth.randomization import example_seed
 
@@ -92,27 +92,6 @@ def content_config(cfg: DictConfig) -> DictConfig:
 
 def config_hash(content: DictConfig) -> str:
     return hashlib.sha256(OmegaConf.to_yaml(content, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def generator_string() -> str:
-    """Package version and git revision of the code that wrote a file."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        ver = version("laundrylab")
-    except PackageNotFoundError:
-        ver = "0+unknown"
-    root = Path(__file__).resolve().parent.parent
-    try:
-        rev = subprocess.run(
-            ["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        rev, dirty = "", ""
-    return f"laundrylab {ver} git {rev or 'unknown'}{'+dirty' if dirty else ''}"
 
 
 # ---------------------------------------------------------------------------------------

@@ -236,3 +236,8 @@ def test_slurm_and_joblib_launcher_configs_compose():
         local = compose(config_name="synth", return_hydra_config=True)
     assert "SlurmLauncher" in slurm.hydra.launcher._target_ and slurm.hydra.launcher.cpus_per_task == 1
     assert "JoblibLauncher" in local.hydra.launcher._target_
+
+
+@pytest.mark.slow
+def test_done_when_24_examples_identical_for_workers_1_and_2(tmp_path):
+    same_bytes_for_one_and_two_workers(["num_examples=24", "seed=3", "progress=false"], tmp_path)

@@ -1,0 +1,8 @@
+model_checkpoint:
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${output_dir}/checkpoints
+  filename: "best-{epoch:02d}"
+  monitor: val/loss
+  mode: min
+  save_top_k: 1
+  save_last: true

@@ -1,0 +1,9 @@
+_target_: models.lit_hangnet.HangNetModule
+net:
+  _target_: models.hangnet.HangNet
+  head: regression
+  output_activation: linear   # "elu" reproduces the thesis (cannot go below -1)
+lr: 1.0e-4
+l2: 0.0
+loss_weights: [0.033, 0.033, 0.33]
+target_step: ${target_step}

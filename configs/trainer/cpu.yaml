@@ -1,0 +1,7 @@
+_target_: lightning.Trainer
+accelerator: cpu
+devices: 1
+max_epochs: 10
+deterministic: ${deterministic}
+log_every_n_steps: 20
+default_root_dir: ${output_dir}

@@ -1,0 +1,83 @@
+"""Lightning DataModule of the hanging dataset with the thesis split saved beside the data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Sampler
+
+from datasets.hanging import HangingDataset, load_split
+
+
+class EpochShuffle(Sampler[int]):
+    """A permutation that depends only on (seed, epoch): a run resumed from a checkpoint sees
+    the same order as an uninterrupted one (Lightning calls `set_epoch`)."""
+
+    def __init__(self, n: int, seed: int):
+        self.n, self.seed, self.epoch = n, seed, 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __iter__(self):
+        return iter(np.random.default_rng([self.seed, self.epoch]).permutation(self.n).tolist())
+
+    def __len__(self) -> int:
+        return self.n
+
+
+class HangingDataModule(L.LightningDataModule):
+    def __init__(self, path: str, batch_size: int = 32, num_workers: int = 2, seed: int = 0, limit_train: int | None = None):
+        super().__init__()
+        self.path, self.batch_size, self.num_workers, self.seed = Path(path), batch_size, num_workers, seed
+        self.limit_train = limit_train
+        self.split: dict[str, np.ndarray] | None = None
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.split is None:
+            self.split = load_split(self.path)
+            if self.limit_train:
+                self.split["train"] = self.split["train"][: self.limit_train]
+
+    def class_weights(self) -> torch.Tensor:
+        """(w_hanged, w_fell) = n / (2 n_c) over the training split."""
+        self.setup()
+        with h5py.File(self.path, "r") as f:
+            fell = f["fell"][:][self.split["train"]]
+        counts = np.bincount(fell, minlength=2).astype(np.float64)
+        return torch.tensor(len(fell) / (2 * np.maximum(counts, 1)), dtype=torch.float32)
+
+    def provenance(self) -> dict:
+        """What the model was trained on: the file, its content fingerprint, the code."""
+        from datasets.provenance import generator_string
+        from datasets.splits import fingerprint
+
+        with h5py.File(self.path, "r") as f:
+            return {
+                "dataset": str(self.path),
+                "dataset_fingerprint": fingerprint(f),
+                "num_examples": int(f["fell"].shape[0]),
+                "dataset_generator": str(f.attrs.get("generator", "")),
+                "trainer_generator": generator_string(),
+            }
+
+    def _loader(self, part: str, shuffle: bool) -> DataLoader:
+        ds = HangingDataset(self.path, self.split[part])
+        sampler = EpochShuffle(len(ds), self.seed) if shuffle else None
+        return DataLoader(
+            ds, batch_size=self.batch_size, sampler=sampler, num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0, pin_memory=torch.cuda.is_available(),
+        )  # fmt: skip
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", False)

@@ -1,0 +1,82 @@
+"""HangNet (thesis section 3.4): a small CNN on a preprocessed depth image.
+
+Input: (B, 1, 180, 240) float32, the metric depth clipped at 2 m and scaled to [-1, 1]
+(`pipelines.hang.preprocess`). Trunk (SPEC section 1, the authors' code):
+
+    set 1: conv3x3(16, same) ELU, conv3x3(16, same) ELU, maxpool 2
+    set 2: conv3x3(32, valid) ELU, maxpool 2
+    set 3: like set 1;  set 4: like set 2     -> 32 x 10 x 13 = 4160 features
+    dense 500 ELU  (the thesis text says 300; the published parameter counts need 500)
+
+Heads:
+- ``classification``: dense 1 -> logit of P(fall) (apply a sigmoid for the probability);
+  2,099,705 trainable parameters.
+- ``regression``: dense 3 -> CoM (x, y, z) in metres, world frame, at one time step;
+  2,100,707 parameters. ``output_activation="elu"`` reproduces the thesis, which put an ELU on
+  this layer; an ELU cannot output values below -1, so it cannot represent world
+  coordinates below -1 m (and bends the output near 0); the default is linear.
+- ``trajectory`` (ours): dense 153 -> all 51 x 3 CoM points (metres, world frame) at once.
+
+A plain `nn.Module`: robots load it without Lightning (`pipelines.hang.HangPredictor`).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+INPUT_SHAPE = (1, 180, 240)
+HEADS = ("classification", "regression", "trajectory")
+
+
+def _conv(cin: int, cout: int, same: bool) -> list[nn.Module]:
+    return [nn.Conv2d(cin, cout, 3, padding=1 if same else 0), nn.ELU()]
+
+
+class HangNet(nn.Module):
+    def __init__(self, head: str = "classification", output_activation: str = "linear", hidden: int = 500, num_samples: int = 51):
+        super().__init__()
+        if head not in HEADS:
+            raise ValueError(f"head must be one of {HEADS}, got {head!r}")
+        if output_activation not in ("linear", "elu"):
+            raise ValueError(f"output_activation must be 'linear' or 'elu', got {output_activation!r}")
+        if output_activation == "elu" and head == "classification":
+            raise ValueError("output_activation='elu' applies to the regression heads; classification outputs a logit")
+        self.head, self.output_activation, self.num_samples = head, output_activation, num_samples
+        self.features = nn.Sequential(
+            *_conv(1, 16, True), *_conv(16, 16, True), nn.MaxPool2d(2, 2),
+            *_conv(16, 32, False), nn.MaxPool2d(2, 2),
+            *_conv(32, 16, True), *_conv(16, 16, True), nn.MaxPool2d(2, 2),
+            *_conv(16, 32, False), nn.MaxPool2d(2, 2),
+        )  # fmt: skip
+        self.hidden = nn.Sequential(nn.Flatten(), nn.Linear(32 * 10 * 13, hidden), nn.ELU())
+        out = {"classification": 1, "regression": 3, "trajectory": num_samples * 3}[head]
+        self.out = nn.Linear(hidden, out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 1, 180, 240) -> classification (B,) logits; regression (B, 3) m;
+        trajectory (B, 51, 3) m."""
+        y = self.out(self.hidden(self.features(x)))
+        if self.output_activation == "elu":
+            y = nn.functional.elu(y)
+        if self.head == "classification":
+            return y[:, 0]
+        if self.head == "trajectory":
+            return y.view(-1, self.num_samples, 3)
+        return y
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)
+
+
+#: Preprocessing constants (SPEC section 1), also written into exported model.json.
+CLIP_M = 2.0
+INPUT_HW = (180, 240)
+
+
+def preprocess(depth: torch.Tensor) -> torch.Tensor:
+    """Metric z-depth (B, 240, 320) float metres -> network input (B, 1, 180, 240):
+    clipped to [0, 2] m, scaled to [-1, 1] (2 d / 2 - 1), anti-aliased bilinear resize."""
+    x = depth.clamp(0.0, CLIP_M) * (2.0 / CLIP_M) - 1.0
+    return nn.functional.interpolate(x[:, None], size=INPUT_HW, mode="bilinear", align_corners=False, antialias=True)

@@ -1,0 +1,118 @@
+"""Robot-facing HangNet predictor and the release-point choice (thesis section 3.2).
+
+    predictor = HangPredictor.from_checkpoint("runs/hangnet_classification/checkpoints/last.ckpt")
+    p_fall = predictor.predict(depth)          # depth: (240, 320) or (B, 240, 320) metres
+
+Needs torch only (no Lightning at inference, no simulator). The checkpoint may be a Lightning
+checkpoint of `models.lit_hangnet.HangNetModule` or a plain ``{"state_dict", "hparams"}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from models.hangnet import HangNet, preprocess
+
+DEPTH_SHAPE = (240, 320)
+
+
+def _as_batch(depth: np.ndarray | torch.Tensor) -> tuple[torch.Tensor, bool]:
+    """Validate a metric depth image or batch; returns (B, 240, 320) float32 and whether the
+    input was a single image."""
+    if isinstance(depth, torch.Tensor):
+        arr = depth.detach().cpu()
+    elif isinstance(depth, np.ndarray):
+        if depth.dtype.kind != "f":
+            raise ValueError(f"depth must be a float array of metres, got dtype {depth.dtype}")
+        arr = torch.from_numpy(np.ascontiguousarray(depth, dtype=np.float32))
+    else:
+        raise ValueError(f"depth must be a numpy array or torch tensor, got {type(depth).__name__}")
+    if not arr.is_floating_point():
+        raise ValueError(f"depth must be floating point metres, got dtype {arr.dtype}")
+    single = arr.ndim == 2
+    if single:
+        arr = arr[None]
+    if arr.ndim != 3 or tuple(arr.shape[1:]) != DEPTH_SHAPE or arr.shape[0] == 0:
+        h, w = DEPTH_SHAPE
+        raise ValueError(f"depth must have shape ({h}, {w}) or (B, {h}, {w}) with B >= 1, got {tuple(depth.shape)}")
+    if torch.isnan(arr).any():
+        raise ValueError(f"depth contains NaN ({int(torch.isnan(arr).sum())} pixels); mark invalid pixels with the far clip instead")
+    return arr.float(), single
+
+
+@dataclass
+class HangPredictor:
+    """P(fall) (classification) or CoM in metres, world frame (regression: (3,), trajectory:
+    (51, 3)) from metric depth images of the thesis camera."""
+
+    net: HangNet
+    device: str = "cpu"
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu") -> HangPredictor:
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such checkpoint")
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as e:
+            raise ValueError(f"{path}: not a readable torch checkpoint ({e})") from None
+        if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+            raise ValueError(f"{path}: not a HangNet checkpoint (no state_dict)")
+        hp = ckpt.get("hyper_parameters") or ckpt.get("hparams") or {}
+        if "head" not in hp:
+            raise ValueError(f"{path}: checkpoint does not say which HangNet head it holds (hparams 'head')")
+        net = HangNet(head=hp["head"], output_activation=hp.get("output_activation", "linear"))
+        state = ckpt["state_dict"]
+        if any(k.startswith("net.") for k in state):  # a LightningModule's: the injected net
+            state = {k.removeprefix("net."): v for k, v in state.items() if k.startswith("net.")}
+        try:
+            net.load_state_dict(state)
+        except RuntimeError as e:
+            raise ValueError(f"{path}: weights do not fit HangNet(head={hp['head']!r}): {e}") from None
+        net.eval().to(device)
+        return cls(net, device)
+
+    @property
+    def head(self) -> str:
+        return self.net.head
+
+    def preprocess(self, depth: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """(240, 320) or (B, 240, 320) metres -> (B, 1, 180, 240) network input."""
+        batch, _ = _as_batch(depth)
+        return preprocess(batch)
+
+    @torch.no_grad()
+    def predict(self, depth: np.ndarray | torch.Tensor) -> np.ndarray:
+        """P(fall) (scalar or (B,)), or CoM (m): (3,)/(B, 3) or (51, 3)/(B, 51, 3)."""
+        batch, single = _as_batch(depth)
+        out = self.net(preprocess(batch).to(self.device))
+        if self.head == "classification":
+            out = torch.sigmoid(out)
+        out = out.cpu().numpy()
+        return out[0] if single else out
+
+
+@dataclass
+class ReleaseChoice:
+    best: int  # index of the chosen candidate
+    scores: np.ndarray  # (K,) P(fall) of each candidate
+
+
+def choose_release(predictor: HangPredictor, render: Callable[[np.ndarray], np.ndarray], candidates: np.ndarray) -> ReleaseChoice:
+    """Closing the loop: for each candidate release position (K, 3) m, world frame, get the
+    depth image of the held cloth there (``render``, from the robot's camera or a simulator)
+    and release where HangNet predicts the lowest P(fall)."""
+    if predictor.head != "classification":
+        raise ValueError(f"choose_release needs a classification HangNet, got head {predictor.head!r}")
+    candidates = np.asarray(candidates, float)
+    if candidates.ndim != 2 or candidates.shape[1] != 3 or len(candidates) == 0:
+        raise ValueError(f"candidates must have shape (K, 3) with K >= 1, got {candidates.shape}")
+    depth = np.stack([render(c) for c in candidates])
+    scores = np.atleast_1d(predictor.predict(depth))
+    return ReleaseChoice(int(np.argmin(scores)), scores)

@@ -1,0 +1,71 @@
+"""Train a HangNet: compose the Hydra config, instantiate, fit, test.
+
+    python train.py experiment=hangnet_classification
+    python train.py experiment=hangnet_regression target_step=25
+    python train.py experiment=hangnet_trajectory trainer=gpu
+    python train.py experiment=hangnet_classification ckpt_path=last     # resume
+
+Outputs in ``runs/<run_name>/``: checkpoints/{best-*.ckpt,last.ckpt}, tensorboard/,
+metrics.json (the test metrics of the best checkpoint), .hydra/ (the composed config).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import lightning as L
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from models.config import check, register
+
+register()
+log = logging.getLogger("train")
+
+
+def resolve_ckpt(ckpt_path: str | None, output_dir: Path) -> str | None:
+    """``last`` -> the run's last.ckpt when it exists (else start fresh); a path must exist."""
+    if ckpt_path is None:
+        return None
+    if ckpt_path == "last":
+        last = output_dir / "checkpoints" / "last.ckpt"
+        return str(last) if last.exists() else None
+    if not Path(ckpt_path).exists():
+        raise FileNotFoundError(f"ckpt_path={ckpt_path}: no such checkpoint")
+    return ckpt_path
+
+
+def train(cfg: DictConfig) -> dict:
+    check(cfg)
+    out = Path(cfg.output_dir)
+    L.seed_everything(cfg.seed, workers=True)
+    datamodule = instantiate(cfg.data)
+    model = instantiate(cfg.model)
+    callbacks = [instantiate(c) for c in cfg.callbacks.values()]
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=instantiate(cfg.logger))
+    ckpt = resolve_ckpt(cfg.ckpt_path, out)
+    if ckpt:
+        log.info("resuming from %s", ckpt)
+    trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    best = trainer.checkpoint_callback.best_model_path if trainer.checkpoint_callback else ""
+    if cfg.test:
+        tested = trainer.test(model, datamodule=datamodule, ckpt_path=best or None, verbose=False)
+        metrics.update({k: float(v) for k, v in (tested[0] if tested else {}).items()})
+    result = {"run_name": cfg.run_name, "best_checkpoint": best, "metrics": metrics, "config": OmegaConf.to_container(cfg, resolve=True)}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(result, indent=1, sort_keys=True, default=str))
+    log.info("best checkpoint %s; metrics in %s", best, out / "metrics.json")
+    return result
+
+
+@hydra.main(version_base="1.3", config_path="configs", config_name="train")
+def main(cfg: DictConfig) -> None:
+    train(cfg)
+
+
+if __name__ == "__main__":
+    main()
