@@ -19,11 +19,19 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
+DEMO := reports/demo
 demo: $(STAMP)
-	$(BIN)/python -m synth num_examples=300 seed=0 out=reports/demo/hanging.h5 workers=$(WORKERS) overwrite=true
-	$(BIN)/python -m synth.preview reports/demo/hanging.h5 out=reports/demo/preview.png
-	$(BIN)/python -m synth.summary reports/demo/hanging.h5 out=reports/demo/summary.json > /dev/null
-	@echo "demo: dataset reports/demo/hanging.h5, preview reports/demo/preview.png, summary reports/demo/summary.json"
+	$(BIN)/python -m synth num_examples=300 seed=0 out=$(DEMO)/hanging.h5 workers=$(WORKERS) overwrite=true
+	$(BIN)/python -m synth.preview $(DEMO)/hanging.h5 out=$(DEMO)/preview.png
+	$(BIN)/python -m synth.summary $(DEMO)/hanging.h5 out=$(DEMO)/summary.json > /dev/null
+	rm -rf $(DEMO)/run
+	$(BIN)/python train.py experiment=hangnet_classification run_name=demo output_dir=$(DEMO)/run \
+		data.path=$(DEMO)/hanging.h5 trainer.max_epochs=5 trainer.enable_progress_bar=false
+	cp $(DEMO)/run/checkpoints/best.ckpt $(DEMO)/checkpoint.ckpt
+	$(BIN)/python evaluate.py name=demo data_file=$(DEMO)/hanging.h5 classifier=$(DEMO)/checkpoint.ckpt \
+		release.episodes=6 release.candidates=4 \
+		label="DEMO: 300 synthesised examples, 5 epochs on ~190 training images. Not the thesis experiment (15,000 examples, 10 epochs): do not compare these numbers with the thesis."
+	@echo "demo report: $(DEMO)/index.html (metrics $(DEMO)/metrics.json, checkpoint $(DEMO)/checkpoint.ckpt)"
 
 synth: $(STAMP)
 	$(BIN)/python -m synth dataset=hanging preset=thesis num_examples=15000 seed=0 out=data/hanging.h5 workers=$(WORKERS)

@@ -48,3 +48,19 @@ def tiny_randomized(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("data") / "tiny_dr.h5"
     run_synth(["num_examples=4", "shard_size=2", "seed=7", "preset=randomized", f"out={out}", *FAST])
     return out
+
+
+def compose_train(overrides: list[str] | None = None) -> DictConfig:
+    from models.config import register as register_train
+
+    register_train()
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
+        return compose(config_name="train", overrides=overrides or [])
+
+
+@pytest.fixture(scope="session")
+def tiny_train_data(tmp_path_factory) -> Path:
+    """16 hanging examples with both labels present, for training tests."""
+    out = tmp_path_factory.mktemp("data") / "train16.h5"
+    run_synth(["num_examples=16", "shard_size=8", "seed=1", f"out={out}", "workers=2", *FAST])
+    return out

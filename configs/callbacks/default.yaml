@@ -1,7 +1,7 @@
 model_checkpoint:
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${output_dir}/checkpoints
-  filename: "best-{epoch:02d}"
+  filename: best            # top-1 by val/loss: checkpoints/best.ckpt
   monitor: val/loss
   mode: min
   save_top_k: 1

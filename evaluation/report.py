@@ -1,0 +1,96 @@
+"""Figures (PNG), metrics.json and index.html of a report directory."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def confusion_figure(ours: list, thesis_note: str, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    m = np.asarray(ours)
+    ax.imshow(m, cmap="Blues")
+    for i in range(2):
+        for j in range(2):
+            ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k")
+    ax.set_xticks([0, 1], ["hanged", "floor"])
+    ax.set_yticks([0, 1], ["hanged", "floor"])
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(f"confusion matrix (ours)\n{thesis_note}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def error_figures(traj: dict | None, per_step: dict | None, fps: float, mse_path: Path, mae_path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.5, 3.5))
+    if traj:
+        t = np.arange(len(traj["mse"]))
+        ax.plot(t, traj["mse"], label="trajectory model (ours)")
+    if per_step:
+        steps = sorted(per_step)
+        ax.plot(steps, [per_step[s]["mse"] for s in steps], "o", label="per-step regression models (thesis method)")
+    ax.set_xlabel(f"time step (1/{fps:g} s)")
+    ax.set_ylabel("MSE (m$^2$)")
+    ax.set_title("MSE of the predicted CoM against the time step (cf. thesis fig. 7.2)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(mse_path, dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5.5, 3.5))
+    if traj:
+        mae, std = np.asarray(traj["mae"]), np.asarray(traj["mae_std"])
+        t = np.arange(len(mae))
+        for k, axis in enumerate("xyz"):
+            ax.plot(t, mae[:, k], label=f"MAE {axis}")
+            ax.fill_between(t, mae[:, k] - std[:, k], mae[:, k] + std[:, k], alpha=0.2)
+    ax.set_xlabel(f"time step (1/{fps:g} s)")
+    ax.set_ylabel("absolute error (m)")
+    ax.set_title("per-axis MAE +- std, trajectory model (cf. thesis fig. 7.3)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(mae_path, dpi=100)
+    plt.close(fig)
+
+
+def class_table(rows: list[tuple[str, dict]]) -> str:
+    head = "<tr><th>source</th><th>class</th><th>precision</th><th>recall</th><th>F1</th><th># elements</th></tr>"
+    body = []
+    for name, rep in rows:
+        for c in ("hanged", "floor"):
+            r = rep[c]
+            body.append(f"<tr><td>{html.escape(name)}</td><td>{c}</td><td>{r['precision']:.2f}</td><td>{r['recall']:.2f}</td>"
+                        f"<td>{r['f1']:.2f}</td><td>{r['support']}</td></tr>")  # fmt: skip
+    return f"<table border=1 cellpadding=4>{head}{''.join(body)}</table>"
+
+
+def write_html(out: Path, title: str, label: str, sections: list[tuple[str, str]]) -> Path:
+    parts = [f"<html><head><meta charset='utf-8'><title>{html.escape(title)}</title></head><body>",
+             f"<h1>{html.escape(title)}</h1><p><b>{html.escape(label)}</b></p>"]  # fmt: skip
+    for heading, body in sections:
+        parts.append(f"<h2>{html.escape(heading)}</h2>{body}")
+    parts.append("</body></html>")
+    path = out / "index.html"
+    path.write_text("\n".join(parts))
+    return path
+
+
+def write_metrics(out: Path, metrics: dict) -> Path:
+    path = out / "metrics.json"
+    path.write_text(json.dumps(metrics, indent=1, sort_keys=True))
+    return path

@@ -1,0 +1,78 @@
+import json
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+
+from models.hangnet import INPUT_SHAPE, HangNet
+from pipelines.hang import HangPredictor, choose_release
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    """Plain checkpoints of each head (random weights, fixed seed)."""
+    root = tmp_path_factory.mktemp("ckpt")
+    paths = {}
+    for head in ("classification", "regression", "trajectory"):
+        torch.manual_seed(0)
+        net = HangNet(head)
+        paths[head] = root / f"{head}.ckpt"
+        torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
+                    "hyper_parameters": {"head": head, "output_activation": "linear", "target_step": 50}}, paths[head])  # fmt: skip
+    return paths
+
+
+def test_predictor_outputs_and_input_checks(checkpoints):
+    p = HangPredictor.from_checkpoint(checkpoints["classification"])
+    depth = np.full((240, 320), 100.0, np.float32)
+    depth[60:200, 100:220] = 1.2
+    prob = p.predict(depth)
+    assert np.ndim(prob) == 0 and 0 <= prob <= 1
+    assert p.predict(np.stack([depth, depth])).shape == (2,)
+    assert p.preprocess(depth).shape == (1, *INPUT_SHAPE)
+    assert HangPredictor.from_checkpoint(checkpoints["trajectory"]).predict(depth).shape == (51, 3)
+    assert HangPredictor.from_checkpoint(checkpoints["regression"]).predict(depth[None]).shape == (1, 3)
+    with pytest.raises(ValueError, match=r"\(240, 320\).*got \(180, 240\)"):
+        p.predict(np.zeros((180, 240), np.float32))
+    with pytest.raises(ValueError, match="dtype"):
+        p.predict(np.zeros((240, 320), np.uint16))
+    bad = depth.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        p.predict(bad)
+    with pytest.raises(FileNotFoundError):
+        HangPredictor.from_checkpoint("nope.ckpt")
+
+
+def test_choose_release_picks_the_lowest_p_fall(checkpoints):
+    p = HangPredictor.from_checkpoint(checkpoints["classification"])
+    candidates = np.array([[0, y, 1.5] for y in (-0.2, 0.0, 0.2)])
+
+    def render(c):
+        d = np.full((240, 320), 100.0, np.float32)
+        d[50:150, 100 + int(c[1] * 300) : 180 + int(c[1] * 300)] = 1.0 + c[1]
+        return d
+
+    choice = choose_release(p, render, candidates)
+    assert choice.scores.shape == (3,) and choice.best == int(np.argmin(choice.scores))
+    with pytest.raises(ValueError, match=r"\(K, 3\)"):
+        choose_release(p, render, np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize("head", ["classification", "trajectory"])
+def test_export_parity_onnx_torchscript_pytorch(checkpoints, tmp_path, head):
+    from export import export
+
+    out = export(checkpoints[head], tmp_path / "exp")
+    card = json.loads((out / "model.json").read_text())
+    assert card["input"]["shape"] == ["B", 1, 180, 240] and card["preprocessing"]["clip_m"] == [0.0, 2.0]
+    assert card["head"] == head and "git" in card["generator"]
+    net = HangPredictor.from_checkpoint(checkpoints[head]).net
+    sess = ort.InferenceSession(str(out / "model.onnx"))
+    ts = torch.jit.load(str(out / "model.ts"))
+    for batch in (1, 5):
+        x = torch.randn(batch, *INPUT_SHAPE)
+        ref = net(x).detach().numpy()
+        assert np.abs(sess.run(None, {"input": x.numpy()})[0] - ref).max() <= 1e-4
+        assert np.abs(ts(x).detach().numpy() - ref).max() <= 1e-4
