@@ -30,7 +30,7 @@ demo: $(STAMP)
 	cp $(DEMO)/run/checkpoints/best.ckpt $(DEMO)/checkpoint.ckpt
 	$(BIN)/python evaluate.py name=demo data_file=$(DEMO)/hanging.h5 classifier=$(DEMO)/checkpoint.ckpt \
 		release.episodes=6 release.candidates=4 \
-		label="DEMO: 300 synthesised examples, 5 epochs on ~190 training images. Not the thesis experiment (15,000 examples, 10 epochs): do not compare these numbers with the thesis."
+		'label="DEMO: 300 synthesised examples, 5 epochs on ~190 training images. Not the thesis experiment (15,000 examples, 10 epochs): do not compare these numbers with the thesis."'
 	@echo "demo report: $(DEMO)/index.html (metrics $(DEMO)/metrics.json, checkpoint $(DEMO)/checkpoint.ckpt)"
 
 synth: $(STAMP)

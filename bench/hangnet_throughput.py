@@ -1,0 +1,104 @@
+"""Benchmark of HangNet training input and inference.
+
+    python bench/hangnet_throughput.py DATA.h5 [--steps 30] [--workers 2]
+
+1. Training throughput (images/s, forward + backward + Adam step, batch 32) fed by the real
+   DataLoader (lazy h5py per worker) against the same steps on an in-memory batch, measured
+   in the same run; the ratio must be >= 0.90 (the loader is never the bottleneck).
+2. Inference latency, PyTorch vs ONNX Runtime, batch 1 and 32 (CPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from datasets.hanging_datamodule import HangingDataModule  # noqa: E402
+from models.hangnet import INPUT_SHAPE, HangNet  # noqa: E402
+from models.lit_hangnet import HangNetModule  # noqa: E402
+
+
+def train_steps(module: HangNetModule, opt, batches, steps: int) -> float:
+    """images/s over ``steps`` optimisation steps drawn from the iterable ``batches``."""
+    it = iter(batches)
+    n, t0 = 0, None
+    for k in range(steps + 3):
+        if k == 3:  # warm-up: worker start, allocator
+            n, t0 = 0, time.perf_counter()
+        batch = next(it)
+        loss = module._loss(module(batch["depth"]), batch["fell"])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        n += len(batch["fell"])
+    return n / (time.perf_counter() - t0)
+
+
+def latency(fn, x, repeats: int) -> float:
+    fn(x)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        fn(x)
+    return (time.perf_counter() - t0) / repeats * 1000
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("data")
+    ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+
+    torch.manual_seed(0)
+    dm = HangingDataModule(args.data, batch_size=32, num_workers=args.workers)
+    dm.setup()
+    module = HangNetModule(HangNet("classification"))
+    opt = torch.optim.Adam(module.parameters(), lr=1e-4)
+
+    def loader_batches():
+        while True:
+            yield from dm.train_dataloader()
+
+    first = next(iter(dm.train_dataloader()))
+    mem = {"depth": first["depth"].clone(), "fell": first["fell"].clone()}
+
+    def memory_batches():
+        while True:
+            yield mem
+
+    mem_rate = train_steps(module, opt, memory_batches(), args.steps)
+    load_rate = train_steps(module, opt, loader_batches(), args.steps)
+    print(f"training, batch 32, {args.steps} steps, torch threads {torch.get_num_threads()}, loader workers {args.workers}")
+    print(f"  in-memory tensors: {mem_rate:7.1f} images/s")
+    print(f"  real DataLoader  : {load_rate:7.1f} images/s")
+    print(f"  ratio            : {load_rate / mem_rate:7.2f} (target >= 0.90)")
+
+    import onnxruntime as ort
+
+    net = HangNet("classification").eval()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "m.onnx"
+        torch.onnx.export(net, (torch.zeros(2, *INPUT_SHAPE),), str(path), input_names=["input"], output_names=["logit"],
+                          dynamic_axes={"input": {0: "batch"}, "logit": {0: "batch"}}, dynamo=False)  # fmt: skip
+        sess = ort.InferenceSession(str(path))
+        print("inference latency (ms per batch, CPU)")
+        for b in (1, 32):
+            x = torch.randn(b, *INPUT_SHAPE)
+            reps = 50 if b == 1 else 5
+            with torch.no_grad():
+                t_torch = latency(net, x, reps)
+            xn = x.numpy()
+            t_ort = latency(lambda a: sess.run(None, {"input": a}), xn, reps)
+            print(f"  batch {b:2d}: PyTorch {t_torch:8.2f}  ONNX Runtime {t_ort:8.2f}  ratio torch/ort {t_torch / t_ort:5.2f}")
+
+
+if __name__ == "__main__":
+    main()

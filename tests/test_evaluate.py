@@ -1,0 +1,53 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import torch
+
+from evaluation.hanging import class_report, trajectory_errors
+from models.hangnet import HangNet
+from tests.conftest import ROOT
+
+
+def test_class_report_matches_hand_counts():
+    fell = np.array([0, 0, 0, 1, 1, 1, 1, 1])
+    pred = np.array([0, 1, 1, 1, 1, 1, 1, 0])
+    r = class_report(fell, pred)
+    assert r["confusion"] == [[1, 2], [1, 4]]
+    assert r["hanged"]["precision"] == 0.5 and r["hanged"]["recall"] == 1 / 3
+    assert r["floor"]["precision"] == 4 / 6 and r["floor"]["recall"] == 0.8 and r["floor"]["support"] == 5
+
+
+def test_trajectory_errors_per_step_and_axis():
+    truth = np.zeros((2, 51, 3))
+    pred = np.zeros((2, 51, 3))
+    pred[:, 10, 2] = [0.1, 0.3]
+    e = trajectory_errors(pred, truth)
+    assert np.isclose(e["mse"][10], (0.01 + 0.09) / 2) and e["mse"][0] == 0
+    assert np.isclose(e["mae"][10][2], 0.2) and np.isclose(e["mae_std"][10][2], 0.1)
+
+
+def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
+    ckpts = {}
+    for head in ("classification", "trajectory"):
+        torch.manual_seed(0)
+        net = HangNet(head)
+        ckpts[head] = tmp_path / f"{head}.ckpt"
+        torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}, "hyper_parameters": {"head": head}}, ckpts[head])
+    out = tmp_path / "report"
+    cmd = [sys.executable, "evaluate.py", f"data_file={tiny_train_data}", f"classifier={ckpts['classification']}",
+           f"trajectory={ckpts['trajectory']}", f"out={out}", "release.episodes=1", "release.candidates=2",
+           "seed=0", "label=test"]  # fmt: skip
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = json.loads((out / "metrics.json").read_text())
+    test = m["classification"]["test"]
+    assert test["hanged"]["support"] + test["floor"]["support"] == m["classification"]["num_test"]
+    assert m["thesis"]["table_7_1"]["hanged"]["f1"] == 0.39
+    assert len(m["trajectory"]["mse"]) == 51
+    assert 0 <= m["release"]["random"] <= m["release"]["oracle"] <= 1 and 0 <= m["release"]["model"] <= m["release"]["oracle"]
+    page = (out / "index.html").read_text()
+    assert "confusion.png" in page and "mse_vs_time.png" in page and "Closing the loop" in page
+    for png in ("confusion.png", "mse_vs_time.png", "mae_vs_time.png"):
+        assert (out / png).read_bytes()[:4] == b"\x89PNG"
