@@ -204,6 +204,11 @@ def check(cfg: DictConfig) -> None:
             raise ConfigError(f"{key} must be >= {lo}, got {cfg[key]}")
     if not (cfg.job == -1 or 0 <= cfg.job < cfg.num_jobs):
         raise ConfigError(f"job must be -1 (all shards) or in [0, num_jobs={cfg.num_jobs}), got {cfg.job}")
+    if cfg.overwrite and cfg.job != -1:
+        raise ConfigError(
+            "overwrite=true cannot be combined with job= (multirun jobs would delete each other's shards); "
+            "remove OUT, OUT.parts and OUT.logs first"
+        )
     if not cfg.out.endswith(".h5"):
         raise ConfigError(f"out must name an .h5 file, got {cfg.out!r}")
     ds = cfg.dataset

@@ -238,7 +238,7 @@ def run(cfg: DictConfig, factory: SceneFactory) -> Path | None:
         if not cfg.overwrite:
             what = "another configuration" if existing else "something that is not a laundrylab dataset"
             raise FileExistsError(f"{paths.out} exists and was written with {what}; pass overwrite=true to replace it")
-    if cfg.overwrite and cfg.job in (-1, 0):
+    if cfg.overwrite:  # single runs only (synth.config.check)
         for p in (paths.out, paths.parts, paths.logs):
             if p.is_dir():
                 shutil.rmtree(p)

@@ -31,10 +31,11 @@ def test_yaml_and_schema_defaults_agree():
         ("dataset.sim.dt=0.01", "dataset.sim.fps * dataset.sim.dt"),
         ("out=foo.txt", "out"),
         ("job=3", "job"),
+        ("overwrite=true job=0 num_jobs=2", "overwrite"),
     ],
 )
 def test_bad_values_fail_naming_the_key(override, key):
-    cfg = compose_synth([override])
+    cfg = compose_synth(override.split())
     with pytest.raises(ConfigError, match=key.replace("*", r"\*").replace(".", r"\.")):
         check(cfg)
 
