@@ -36,22 +36,27 @@ def confusion_figure(ours: list, thesis_note: str, path: Path) -> None:
     plt.close(fig)
 
 
+def _finish(fig, ax, fps: float, ylabel: str, title: str, path: Path) -> None:
+    plt = _plt()
+    ax.set_xlabel(f"time step (1/{fps:g} s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def error_figures(traj: dict | None, per_step: dict | None, fps: float, mse_path: Path, mae_path: Path) -> None:
+    """MSE (m^2) against the time step (thesis fig. 7.2) and per-axis MAE +- std (fig. 7.3)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     if traj:
-        t = np.arange(len(traj["mse"]))
-        ax.plot(t, traj["mse"], label="trajectory model (ours)")
+        ax.plot(np.arange(len(traj["mse"])), traj["mse"], label="trajectory model (ours)")
     if per_step:
         steps = sorted(per_step)
         ax.plot(steps, [per_step[s]["mse"] for s in steps], "o", label="per-step regression models (thesis method)")
-    ax.set_xlabel(f"time step (1/{fps:g} s)")
-    ax.set_ylabel("MSE (m$^2$)")
-    ax.set_title("MSE of the predicted CoM against the time step (cf. thesis fig. 7.2)", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(mse_path, dpi=100)
-    plt.close(fig)
+    _finish(fig, ax, fps, "MSE (m$^2$)", "MSE of the predicted CoM against the time step (cf. thesis fig. 7.2)", mse_path)
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     if traj:
         mae, std = np.asarray(traj["mae"]), np.asarray(traj["mae_std"])
@@ -59,13 +64,7 @@ def error_figures(traj: dict | None, per_step: dict | None, fps: float, mse_path
         for k, axis in enumerate("xyz"):
             ax.plot(t, mae[:, k], label=f"MAE {axis}")
             ax.fill_between(t, mae[:, k] - std[:, k], mae[:, k] + std[:, k], alpha=0.2)
-    ax.set_xlabel(f"time step (1/{fps:g} s)")
-    ax.set_ylabel("absolute error (m)")
-    ax.set_title("per-axis MAE +- std, trajectory model (cf. thesis fig. 7.3)", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(mae_path, dpi=100)
-    plt.close(fig)
+    _finish(fig, ax, fps, "absolute error (m)", "per-axis MAE +- std, trajectory model (cf. thesis fig. 7.3)", mae_path)
 
 
 def class_table(rows: list[tuple[str, dict]]) -> str:
