@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WORKERS ?= 2
 
-.PHONY: install test demo synth lint bench
+.PHONY: install test demo synth train report export lint bench
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -36,8 +36,21 @@ demo: $(STAMP)
 synth: $(STAMP)
 	$(BIN)/python -m synth dataset=hanging preset=thesis num_examples=15000 seed=0 out=data/hanging.h5 workers=$(WORKERS)
 
+# The thesis experiment on data/hanging.h5 (resumable: rerun continues from last.ckpt)
+train: $(STAMP)
+	$(BIN)/python train.py experiment=hangnet_classification ckpt_path=last
+	$(BIN)/python train.py experiment=hangnet_trajectory ckpt_path=last
+
+report: $(STAMP)
+	$(BIN)/python evaluate.py classifier=runs/hangnet_classification/checkpoints/best.ckpt \
+		trajectory=runs/hangnet_trajectory/checkpoints/best.ckpt
+
+export: $(STAMP)
+	$(BIN)/python export.py ckpt=runs/hangnet_classification/checkpoints/best.ckpt out=exports/hangnet_classification
+
 bench: $(STAMP)
 	$(BIN)/python bench/synth_hanging.py
+	$(BIN)/python bench/hangnet_throughput.py $(DEMO)/hanging.h5
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
