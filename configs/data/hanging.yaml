@@ -1,0 +1,6 @@
+_target_: datasets.hanging_datamodule.HangingDataModule
+path: data/hanging.h5
+batch_size: 32
+num_workers: 2
+seed: ${seed}
+limit_train: null
