@@ -30,14 +30,14 @@ def test_trajectory_errors_per_step_and_axis():
 
 def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
     ckpts = {}
-    for head in ("classification", "trajectory"):
+    for head in ("classification", "trajectory", "regression"):
         torch.manual_seed(0)
         net = HangNet(head)
         ckpts[head] = tmp_path / f"{head}.ckpt"
         torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}, "hyper_parameters": {"head": head}}, ckpts[head])
     out = tmp_path / "report"
     cmd = [sys.executable, "evaluate.py", f"data_file={tiny_train_data}", f"classifier={ckpts['classification']}",
-           f"trajectory={ckpts['trajectory']}", f"out={out}", "release.episodes=1", "release.candidates=2",
+           f"trajectory={ckpts['trajectory']}", f"+regression={{25: {ckpts['regression']}}}", f"out={out}", "release.episodes=1", "release.candidates=2",
            "seed=0", "label=test"]  # fmt: skip
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert r.returncode == 0, r.stderr[-2000:]
@@ -46,8 +46,18 @@ def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
     assert test["hanged"]["support"] + test["floor"]["support"] == m["classification"]["num_test"]
     assert m["thesis"]["table_7_1"]["hanged"]["f1"] == 0.39
     assert len(m["trajectory"]["mse"]) == 51
+    assert set(m["regression_per_step"]) == {"25"} and m["regression_per_step"]["25"]["mse"] > 0
     assert 0 <= m["release"]["random"] <= m["release"]["oracle"] <= 1 and 0 <= m["release"]["model"] <= m["release"]["oracle"]
     page = (out / "index.html").read_text()
     assert "confusion.png" in page and "mse_vs_time.png" in page and "Closing the loop" in page
     for png in ("confusion.png", "mse_vs_time.png", "mae_vs_time.png"):
         assert (out / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_evaluate_refuses_unknown_task_and_missing_checkpoint(tmp_path):
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    r = subprocess.run([sys.executable, "evaluate.py", "task=folding"], cwd=ROOT, capture_output=True, text=True, env=env)
+    assert r.returncode != 0 and "task must be one of" in r.stderr
+    r = subprocess.run([sys.executable, "evaluate.py", f"classifier={tmp_path / 'none.ckpt'}", f"out={tmp_path / 'r'}"],
+                       cwd=ROOT, capture_output=True, text=True, env=env)  # fmt: skip
+    assert r.returncode != 0 and ("no such" in r.stderr or "No such" in r.stderr)
