@@ -43,7 +43,7 @@ def train(cfg: DictConfig) -> dict:
     out = Path(cfg.output_dir)
     L.seed_everything(cfg.seed, workers=True)
     datamodule = instantiate(cfg.data)
-    model = instantiate(cfg.model)
+    model = instantiate(cfg.model, _convert_="all")  # plain lists in hparams: checkpoints load weights_only
     callbacks = [instantiate(c) for c in cfg.callbacks.values()]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=instantiate(cfg.logger))
     ckpt = resolve_ckpt(cfg.ckpt_path, out)

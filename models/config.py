@@ -1,8 +1,8 @@
-"""Structured-config schema of `train.py` (top level; the groups are `_target_` nodes)."""
+"""Structured-config schemas of `train.py`: the top level and the `data/` and `model/` groups."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -26,8 +26,43 @@ class TrainConfig:
     test: bool = True
 
 
+@dataclass
+class DataConfig:
+    """``data/`` group: the hanging DataModule."""
+
+    _target_: str = "datasets.hanging_datamodule.HangingDataModule"
+    path: str = "data/hanging.h5"
+    batch_size: int = 32
+    num_workers: int = 2
+    seed: int = 0
+    limit_train: int | None = None
+
+
+@dataclass
+class NetConfig:
+    _target_: str = "models.hangnet.HangNet"
+    head: str = "classification"
+    output_activation: str = "linear"
+
+
+@dataclass
+class ModelConfig:
+    """``model/`` group: `models.lit_hangnet.HangNetModule` around a `HangNet`."""
+
+    _target_: str = "models.lit_hangnet.HangNetModule"
+    net: NetConfig = field(default_factory=NetConfig)
+    lr: float = 1e-4
+    l2: float = 0.0
+    loss_weights: list[float] = field(default_factory=lambda: [0.033, 0.033, 0.33])
+    target_step: int = 50
+    class_weighting: bool = True
+
+
 def register() -> None:
-    ConfigStore.instance().store(name="train_schema", node=TrainConfig)
+    cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainConfig)
+    cs.store(group="data", name="hanging_schema", node=DataConfig)
+    cs.store(group="model", name="hangnet_schema", node=ModelConfig)
 
 
 def check(cfg: DictConfig) -> None:

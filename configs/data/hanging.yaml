@@ -1,3 +1,7 @@
+defaults:
+  - hanging_schema
+  - _self_
+
 _target_: datasets.hanging_datamodule.HangingDataModule
 path: data/hanging.h5
 batch_size: 32

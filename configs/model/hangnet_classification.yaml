@@ -1,3 +1,7 @@
+defaults:
+  - hangnet_schema
+  - _self_
+
 _target_: models.lit_hangnet.HangNetModule
 net:
   _target_: models.hangnet.HangNet
