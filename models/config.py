@@ -33,7 +33,7 @@ class DataConfig:
     _target_: str = "datasets.hanging_datamodule.HangingDataModule"
     path: str = "data/hanging.h5"
     batch_size: int = 32
-    num_workers: int = 2
+    num_workers: int = 1
     seed: int = 0
     limit_train: int | None = None
 
