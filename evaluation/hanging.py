@@ -31,6 +31,13 @@ THESIS_TABLE_7_2 = {
 CLASSES = ("hanged", "floor")  # label 0, 1
 
 
+def thesis_confusion(table: dict) -> list[list[int]]:
+    """The confusion matrix that a per-class recall/support table implies (rounded)."""
+    h, f = table["hanged"], table["floor"]
+    tp_h, tp_f = round(h["recall"] * h["support"]), round(f["recall"] * f["support"])
+    return [[tp_h, h["support"] - tp_h], [f["support"] - tp_f, tp_f]]
+
+
 def _batches(path: Path, rows: np.ndarray, batch: int = 64):
     with h5py.File(path, "r") as f:
         for i in range(0, len(rows), batch):
@@ -154,7 +161,9 @@ def run(cfg) -> Path:
         predictor = HangPredictor.from_checkpoint(cfg.classifier)
         cls = evaluate_classifier(predictor, data, subset=cfg.subset, seed=cfg.seed)
         metrics["classification"] = {k: v for k, v in cls.items() if k not in ("p_fall", "fell")}
-        report.confusion_figure(cls["test"]["confusion"], "thesis fig. 7.4: model and human baseline", out / "confusion.png")
+        report.confusion_figure([(f"ours, test split ({cls['num_test']})", cls["test"]["confusion"]),
+                                 ("thesis, implied by table 7.1 (cf. fig. 7.4)", thesis_confusion(THESIS_TABLE_7_1))],
+                                out / "confusion.png")  # fmt: skip
         table = report.class_table([(f"ours, test split ({cls['num_test']})", cls["test"]), ("thesis table 7.1 (3000)", THESIS_TABLE_7_1)])
         table2 = report.class_table([(f"ours, {cls['subset_size']}-example subset", cls["subset"]),
                                      ("thesis table 7.2 model (200)", THESIS_TABLE_7_2["model"]),

@@ -18,19 +18,21 @@ def _plt():
     return plt
 
 
-def confusion_figure(ours: list, thesis_note: str, path: Path) -> None:
+def confusion_figure(panels: list[tuple[str, list]], path: Path) -> None:
+    """Confusion matrices (rows: truth hanged/floor; columns: prediction), side by side."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(4.2, 3.6))
-    m = np.asarray(ours)
-    ax.imshow(m, cmap="Blues")
-    for i in range(2):
-        for j in range(2):
-            ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k")
-    ax.set_xticks([0, 1], ["hanged", "floor"])
-    ax.set_yticks([0, 1], ["hanged", "floor"])
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("true")
-    ax.set_title(f"confusion matrix (ours)\n{thesis_note}", fontsize=8)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.0 * len(panels), 3.6), squeeze=False)
+    for ax, (title, matrix) in zip(axes[0], panels):
+        m = np.asarray(matrix)
+        ax.imshow(m, cmap="Blues")
+        for i in range(2):
+            for j in range(2):
+                ax.text(j, i, str(m[i, j]), ha="center", va="center", color="k")
+        ax.set_xticks([0, 1], ["hanged", "floor"])
+        ax.set_yticks([0, 1], ["hanged", "floor"])
+        ax.set_xlabel("predicted")
+        ax.set_ylabel("true")
+        ax.set_title(title, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -19,6 +19,14 @@ def test_class_report_matches_hand_counts():
     assert r["floor"]["precision"] == 4 / 6 and r["floor"]["recall"] == 0.8 and r["floor"]["support"] == 5
 
 
+def test_thesis_table_7_1_implies_its_confusion_matrix():
+    from evaluation.hanging import THESIS_TABLE_7_1, thesis_confusion
+
+    m = np.array(thesis_confusion(THESIS_TABLE_7_1))
+    assert m.sum() == 3000 and m[0].sum() == 819
+    assert abs(m[0, 0] / m[:, 0].sum() - 0.51) <= 0.011 and abs(m[1, 1] / m[:, 1].sum() - 0.78) <= 0.011  # precisions, 2 digits
+
+
 def test_trajectory_errors_per_step_and_axis():
     truth = np.zeros((2, 51, 3))
     pred = np.zeros((2, 51, 3))
