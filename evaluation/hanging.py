@@ -54,17 +54,35 @@ def class_report(fell: np.ndarray, pred: np.ndarray) -> dict:
     return out
 
 
-def evaluate_classifier(predictor: HangPredictor, data: Path, subset: int = 200, seed: int = 0) -> dict:
-    rows = load_split(data)["test"]
+def _predict_part(predictor: HangPredictor, data: Path, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     probs, fells = [], []
     for _, depth, _, fell in _batches(data, rows):
         probs.append(np.atleast_1d(predictor.predict(depth)))
         fells.append(fell)
-    prob, fell = np.concatenate(probs), np.concatenate(fells).astype(int)
+    return np.concatenate(probs), np.concatenate(fells).astype(int)
+
+
+def tune_threshold(prob: np.ndarray, fell: np.ndarray) -> float:
+    """The P(fall) threshold that maximises the mean of the two classes' F1 (on validation)."""
+    grid = np.linspace(0.05, 0.95, 91)
+    scores = [np.mean(precision_recall_fscore_support(fell, (prob > t).astype(int), labels=[0, 1], zero_division=0)[2]) for t in grid]
+    return float(grid[int(np.argmax(scores))])
+
+
+def evaluate_classifier(predictor: HangPredictor, data: Path, subset: int = 200, seed: int = 0, tune: bool = True) -> dict:
+    """Table 7.1 on the test split at the thesis's threshold 0.5, the table 7.2 subset, and
+    (ours, an option) the same at a threshold tuned on the validation split."""
+    split = load_split(data)
+    prob, fell = _predict_part(predictor, data, split["test"])
     pred = (prob > 0.5).astype(int)
-    sub = np.sort(np.random.default_rng(seed).choice(len(rows), size=min(subset, len(rows)), replace=False))
-    return {"test": class_report(fell, pred), "subset": class_report(fell[sub], pred[sub]), "subset_size": len(sub),
-            "num_test": len(rows), "p_fall": prob.tolist(), "fell": fell.tolist()}  # fmt: skip
+    sub = np.sort(np.random.default_rng(seed).choice(len(prob), size=min(subset, len(prob)), replace=False))
+    out = {"test": class_report(fell, pred), "subset": class_report(fell[sub], pred[sub]), "subset_size": len(sub),
+           "num_test": len(prob), "p_fall": prob.tolist(), "fell": fell.tolist()}  # fmt: skip
+    if tune and len(split["val"]):
+        t = tune_threshold(*_predict_part(predictor, data, split["val"]))
+        out["tuned_threshold"] = t
+        out["test_tuned"] = class_report(fell, (prob > t).astype(int))
+    return out
 
 
 def trajectory_errors(pred: np.ndarray, truth: np.ndarray) -> dict:
@@ -164,7 +182,10 @@ def run(cfg) -> Path:
         report.confusion_figure([(f"ours, test split ({cls['num_test']})", cls["test"]["confusion"]),
                                  ("thesis, implied by table 7.1 (cf. fig. 7.4)", thesis_confusion(THESIS_TABLE_7_1))],
                                 out / "confusion.png")  # fmt: skip
-        table = report.class_table([(f"ours, test split ({cls['num_test']})", cls["test"]), ("thesis table 7.1 (3000)", THESIS_TABLE_7_1)])
+        rows = [(f"ours, test split ({cls['num_test']}), threshold 0.5", cls["test"])]
+        if "test_tuned" in cls:
+            rows.append((f"ours, threshold {cls['tuned_threshold']:.2f} tuned on validation (option)", cls["test_tuned"]))
+        table = report.class_table([*rows, ("thesis table 7.1 (3000)", THESIS_TABLE_7_1)])
         table2 = report.class_table([(f"ours, {cls['subset_size']}-example subset", cls["subset"]),
                                      ("thesis table 7.2 model (200)", THESIS_TABLE_7_2["model"]),
                                      ("thesis table 7.2 human baseline (200)", THESIS_TABLE_7_2["human"])])  # fmt: skip

@@ -19,6 +19,15 @@ def test_class_report_matches_hand_counts():
     assert r["floor"]["precision"] == 4 / 6 and r["floor"]["recall"] == 0.8 and r["floor"]["support"] == 5
 
 
+def test_tuned_threshold_maximises_mean_f1():
+    from evaluation.hanging import tune_threshold
+
+    prob = np.array([0.1, 0.2, 0.3, 0.35, 0.6, 0.7, 0.8, 0.9])
+    fell = np.array([0, 0, 0, 1, 1, 1, 1, 1])
+    t = tune_threshold(prob, fell)
+    assert 0.3 <= t < 0.35
+
+
 def test_thesis_table_7_1_implies_its_confusion_matrix():
     from evaluation.hanging import THESIS_TABLE_7_1, thesis_confusion
 
@@ -53,6 +62,7 @@ def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     test = m["classification"]["test"]
     assert test["hanged"]["support"] + test["floor"]["support"] == m["classification"]["num_test"]
+    assert 0.05 <= m["classification"]["tuned_threshold"] <= 0.95 and "test_tuned" in m["classification"]
     assert m["thesis"]["table_7_1"]["hanged"]["f1"] == 0.39
     assert len(m["trajectory"]["mse"]) == 51
     assert set(m["regression_per_step"]) == {"25"} and m["regression_per_step"]["25"]["mse"] > 0
