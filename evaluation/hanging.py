@@ -6,6 +6,7 @@ All positions in metres, world frame; errors in metres (MAE) or square metres (M
 
 from __future__ import annotations
 
+import html
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -173,7 +174,7 @@ def run(cfg) -> Path:
     sections = []
     with h5py.File(data, "r") as f:
         fps, n, summary = float(f.attrs["fps"]), int(f["fell"].shape[0]), str(f.attrs.get("summary", "{}"))
-    sections.append(("Data", f"<p>{html_escape(str(data))}: {n} examples; summary {html_escape(summary[:400])}</p>"))
+    sections.append(("Data", f"<p>{html.escape(str(data))}: {n} examples; summary {html.escape(summary[:400])}</p>"))
 
     if cfg.classifier:
         predictor = HangPredictor.from_checkpoint(cfg.classifier)
@@ -229,12 +230,6 @@ def run(cfg) -> Path:
     log.info("report: %s", page)
     print(f"report written to {page}")
     return page
-
-
-def html_escape(s: str) -> str:
-    import html
-
-    return html.escape(s)
 
 
 def _dataset_config(data: Path):
