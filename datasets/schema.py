@@ -15,6 +15,8 @@ import numpy as np
 import yaml
 
 HANGING_SCHEMA_VERSION = 1
+STRIP_SCHEMA_VERSION = 1
+KINDS = ("hanging", "strip")
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,27 @@ def hanging_fields(height: int, width: int, num_samples: int, params: tuple[str,
 REQUIRED_HANGING_ATTRS = ("schema_version", "camera_intrinsics", "camera_pose", "t_floor", "fps", "config", "generator")
 
 
+def strip_fields(height: int, width: int, points: int, params: tuple[str, ...], diagnostics: tuple[str, ...]) -> list[Field]:
+    fields = [
+        Field("rgb", (height, width, 3), "uint8", compress=True),
+        Field("mask", (height, width), "uint8", compress=True),
+        Field("midline", (points, 3), "float32"),
+        Field("path_type", (), "uint8"),
+        Field("trajectory", (), "int32"),
+        Field("frame", (), "int16"),
+        Field("camera_pose", (4, 4), "float32"),
+        Field("camera_intrinsics", (4,), "float32"),
+        Field("seed", (), "int64"),
+    ]
+    fields += [Field(f"params/{p}", (), "float32") for p in params]
+    fields += [Field(f"diagnostics/{d}", (), "float32") for d in ("attempts", *diagnostics)]
+    return fields
+
+
+REQUIRED_STRIP_ATTRS = ("schema_version", "frames_per_trajectory", "fps", "path_types", "config", "generator")
+STRIP_DATASETS = ("rgb", "mask", "midline", "path_type", "trajectory", "frame", "camera_pose", "camera_intrinsics", "seed")
+
+
 def create_datasets(f: h5py.File, fields: list[Field], n: int) -> None:
     """Create every field's dataset with N = ``n`` rows, chunked per example where large."""
     for fd in fields:
@@ -64,8 +87,15 @@ def _fail(path: Path | str, what: str) -> ValueError:
     return ValueError(f"{path}: {what}")
 
 
-def open_checked(path: str | Path, kind: str = "hanging") -> h5py.File:
-    """Open ``path`` read-only after checking it is a complete file of our ``kind``.
+def dataset_kind(f: h5py.File) -> str:
+    """The kind of one of our files (its ``dataset`` attribute; files without it are hanging
+    files written before the attribute existed)."""
+    return str(f.attrs.get("dataset", "hanging"))
+
+
+def open_checked(path: str | Path, kind: str | None = "hanging") -> h5py.File:
+    """Open ``path`` read-only after checking it is a complete file of our ``kind``
+    (None: whichever kind the file says it is).
 
     Raises FileNotFoundError if it does not exist, ValueError if it is not HDF5, not ours,
     of another schema version, truncated or has inconsistent lengths.
@@ -78,7 +108,7 @@ def open_checked(path: str | Path, kind: str = "hanging") -> h5py.File:
     except OSError as e:
         raise _fail(path, f"not a readable HDF5 file ({e})") from None
     try:
-        _check_layout(f, path, kind)
+        _check_layout(f, path, dataset_kind(f) if kind is None else kind)
     except Exception:
         f.close()
         raise
@@ -86,8 +116,14 @@ def open_checked(path: str | Path, kind: str = "hanging") -> h5py.File:
 
 
 def _check_layout(f: h5py.File, path: Path, kind: str) -> None:
-    if kind != "hanging":
-        raise ValueError(f"unknown dataset kind {kind!r}; expected 'hanging'")
+    if kind not in KINDS:
+        raise ValueError(f"unknown dataset kind {kind!r}; expected one of {KINDS}")
+    stored = f.attrs.get("dataset")
+    if stored is not None and str(stored) != kind:
+        raise _fail(path, f"is a {stored} dataset, expected a {kind} dataset")
+    if kind == "strip":
+        _check_strip_layout(f, path)
+        return
     missing = [a for a in REQUIRED_HANGING_ATTRS if a not in f.attrs]
     if missing:
         raise _fail(path, f"not a laundrylab hanging file: missing attributes {missing}")
@@ -152,4 +188,107 @@ def validate_hanging(f: h5py.File, path: str | Path = "<file>", chunk: int = 256
     for name, ds in f.get("params", {}).items():
         if not np.all(np.isfinite(ds[:])):
             problems.append(f"params/{name} contains NaN")
+    return [f"{path}: {p}" for p in problems]
+
+
+def _check_strip_layout(f: h5py.File, path: Path) -> None:
+    missing = [a for a in REQUIRED_STRIP_ATTRS if a not in f.attrs]
+    if missing:
+        raise _fail(path, f"not a laundrylab strip file: missing attributes {missing}")
+    version = int(f.attrs["schema_version"])
+    if version != STRIP_SCHEMA_VERSION:
+        raise _fail(path, f"schema_version {version}, expected {STRIP_SCHEMA_VERSION}")
+    for name in STRIP_DATASETS:
+        if name not in f:
+            raise _fail(path, f"missing dataset {name!r}")
+    n = f["rgb"].shape[0]
+    rgb = f["rgb"]
+    if rgb.ndim != 4 or rgb.shape[3] != 3 or rgb.dtype != np.uint8:
+        raise _fail(path, f"rgb must be uint8 (N, H, W, 3), got {rgb.dtype} {rgb.shape}")
+    expect = {
+        "mask": (rgb.shape[1:3], np.uint8),
+        "midline": ((241, 3), np.float32),
+        "camera_pose": ((4, 4), np.float32),
+        "camera_intrinsics": ((4,), np.float32),
+    }
+    for name, (shape, dtype) in expect.items():
+        ds = f[name]
+        if ds.shape[1:] != tuple(shape) or ds.dtype != dtype:
+            raise _fail(path, f"{name} must be {np.dtype(dtype)} (N, {', '.join(map(str, shape))}), got {ds.dtype} {ds.shape}")
+    for name in STRIP_DATASETS:
+        if f[name].shape[0] != n:
+            raise _fail(path, f"{name} has {f[name].shape[0]} rows, rgb has {n} (truncated?)")
+    for group in ("params", "diagnostics"):
+        for name, ds in f.get(group, {}).items():
+            if ds.shape != (n,):
+                raise _fail(path, f"{group}/{name} has shape {ds.shape}, expected ({n},)")
+    if n and f["rgb"].id.get_storage_size() == 0:
+        raise _fail(path, "rgb holds no data (truncated write?)")
+
+
+def midline_on_mask(midline: np.ndarray, pose: np.ndarray, intrinsics: np.ndarray, mask: np.ndarray, dilate: int = 1) -> tuple[int, int]:
+    """How many of a frame's midline points (241, 3) (strip frame, m) that project inside the
+    image fall on strip pixels of ``mask`` (H, W) (grown by ``dilate`` px): (on, inside)."""
+    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    cam = (midline - pose[:3, 3]) @ pose[:3, :3]
+    z = cam[:, 2]
+    front = z > 1e-6
+    u = np.floor(fx * cam[front, 0] / z[front] + cx).astype(int)
+    v = np.floor(fy * cam[front, 1] / z[front] + cy).astype(int)
+    h, w = mask.shape
+    ok = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    if dilate:
+        k = 2 * dilate + 1
+        import cv2
+
+        mask = cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8))
+    return int(mask[v[ok], u[ok]].astype(bool).sum()), int(ok.sum())
+
+
+def validate_strip(f: h5py.File, path: str | Path = "<file>", chunk: int = 251, min_on_mask: float = 0.9) -> list[str]:
+    """Checks of a complete strip file: layout, then content: finite labels and cameras,
+    rotations orthonormal, binary masks, whole trajectories with frames 0..F-1 and one path
+    type each, and labels that project onto the strip's pixels (at least ``min_on_mask`` of
+    the in-image midline points of every frame, 1 px tolerance)."""
+    try:
+        _check_layout(f, Path(path), "strip")
+    except ValueError as e:
+        return [f"{path}: {e}" if not str(e).startswith(str(path)) else str(e)]
+    problems: list[str] = []
+    n = f["rgb"].shape[0]
+    frames = int(f.attrs["frames_per_trajectory"])
+    traj, frame, pt = f["trajectory"][:], f["frame"][:], f["path_type"][:]
+    if n % frames:
+        problems.append(f"{n} rows is not a whole number of {frames}-frame trajectories")
+    else:
+        t = traj.reshape(-1, frames)
+        if not np.all(t == t[:, :1]) or len(np.unique(t[:, 0])) != len(t):
+            problems.append("trajectory ids are not contiguous blocks of frames_per_trajectory rows")
+        if not np.all(frame.reshape(-1, frames) == np.arange(frames)):
+            problems.append(f"frame numbers are not 0..{frames - 1} within each trajectory")
+        p = pt.reshape(-1, frames)
+        if not np.all(p == p[:, :1]) or pt.max(initial=0) > 3:
+            problems.append("path_type must be one value in 0..3 per trajectory")
+    mid, poses, intr = f["midline"][:], f["camera_pose"][:], f["camera_intrinsics"][:]
+    for name, a in (("midline", mid), ("camera_pose", poses), ("camera_intrinsics", intr)):
+        if not np.all(np.isfinite(a)):
+            problems.append(f"{name} contains NaN or inf")
+    r = poses[:, :3, :3].astype(np.float64)
+    if np.abs(r.transpose(0, 2, 1) @ r - np.eye(3)).max() > 1e-4:
+        problems.append("camera_pose rotations are not orthonormal")
+    for name, ds in f.get("params", {}).items():
+        if not np.all(np.isfinite(ds[:])):
+            problems.append(f"params/{name} contains NaN")
+    bad_frames = []
+    for start in range(0, n, chunk):
+        stop = min(n, start + chunk)
+        masks = f["mask"][start:stop]
+        if masks.max(initial=0) > 1:
+            problems.append(f"mask rows [{start}, {stop}) hold values other than 0 and 1")
+        for k in range(stop - start):
+            on, inside = midline_on_mask(mid[start + k], poses[start + k], intr[start + k], masks[k])
+            if inside and on < min_on_mask * inside:
+                bad_frames.append(start + k)
+    if bad_frames:
+        problems.append(f"midline does not project onto the strip mask in {len(bad_frames)} frames, e.g. rows {bad_frames[:10]}")
     return [f"{path}: {p}" for p in problems]

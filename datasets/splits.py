@@ -1,8 +1,11 @@
-"""The thesis split of a hanging file, saved next to it (no torch needed).
+"""The split of a dataset file, saved next to it (no torch needed).
 
-The split (thesis 7.1.1.2): stratified on ``fell``, 20% test, then 20% of the rest validation,
-fixed seed. It is saved next to the data as ``<file>.split.json`` and checked against the file
-it was made for (number of examples and content hash) when loaded.
+Hanging (thesis 7.1.1.2): stratified on ``fell``, 20% test, then 20% of the rest validation,
+fixed seed. Strip: the same fractions over whole trajectories, stratified on the path type,
+never over frames (frames of one trajectory are nearly identical); the thesis's test set was
+5,712 of 29,120 frames (19.6%). The split is saved next to the data as ``<file>.split.json``
+(row indices per part, and for strip files the trajectory ids) and checked against the file it
+was made for (number of rows and content hash) when loaded.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from datasets.schema import open_checked
+from datasets.schema import dataset_kind, open_checked
 
 SPLIT_SEED = 0
 TEST_FRACTION = 0.2
@@ -49,28 +52,34 @@ def stratified_split(
 
 
 def fingerprint(f: h5py.File) -> str:
-    """Content identity of a hanging file: its config hash, else a hash of the labels."""
+    """Content identity of a file: its config hash, else a hash of the labels."""
     if "config_hash" in f.attrs:
         return str(f.attrs["config_hash"])
     return hashlib.sha256(f["fell"][:].tobytes() + f["com_trajectory"][:, -1].tobytes()).hexdigest()[:16]
 
 
+def _rows(f: h5py.File) -> int:
+    return f["rgb" if dataset_kind(f) == "strip" else "fell"].shape[0]
+
+
 def make_split(path: str | Path, seed: int = SPLIT_SEED) -> dict[str, np.ndarray]:
-    """Compute the thesis split of ``path`` and write it next to it (atomically)."""
-    with open_checked(path) as f:
-        fell = f["fell"][:]
-        fp = fingerprint(f)
-    split = stratified_split(fell, seed)
-    doc = {
-        "dataset": Path(path).name,
-        "fingerprint": fp,
-        "num_examples": int(len(fell)),
-        "stratify": "fell",
-        "seed": seed,
-        "test_fraction": TEST_FRACTION,
-        "val_fraction": VAL_FRACTION,
-        **{k: v.tolist() for k, v in split.items()},
-    }
+    """Compute the split of ``path`` and write it next to it (atomically)."""
+    with open_checked(path, kind=None) as f:
+        kind, fp, n = dataset_kind(f), fingerprint(f), _rows(f)
+        if kind == "strip":
+            traj, path_type = f["trajectory"][:], f["path_type"][:]
+        else:
+            fell = f["fell"][:]
+    doc: dict = {"dataset": Path(path).name, "kind": kind, "fingerprint": fp, "num_examples": int(n), "seed": seed}
+    if kind == "strip":
+        ids, first = np.unique(traj, return_index=True)
+        by_traj = stratified_split(path_type[first], seed)
+        split = {k: np.flatnonzero(np.isin(traj, ids[v])).astype(np.int64) for k, v in by_traj.items()}
+        doc.update(stratify="path_type per trajectory", unit="trajectory", **{f"{k}_trajectories": ids[v].tolist() for k, v in by_traj.items()})
+    else:
+        split = stratified_split(fell, seed)
+        doc.update(stratify="fell", unit="example")
+    doc.update(test_fraction=TEST_FRACTION, val_fraction=VAL_FRACTION, **{k: v.tolist() for k, v in split.items()})
     out = split_path(path)
     tmp = out.with_name(out.name + f".{os.getpid()}.tmp")
     tmp.write_text(json.dumps(doc))
@@ -84,8 +93,8 @@ def load_split(path: str | Path) -> dict[str, np.ndarray]:
     if not sp.exists():
         return make_split(path)
     doc = json.loads(sp.read_text())
-    with open_checked(path) as f:
-        n, fp = f["fell"].shape[0], fingerprint(f)
+    with open_checked(path, kind=None) as f:
+        n, fp = _rows(f), fingerprint(f)
     if doc.get("num_examples") != n or doc.get("fingerprint") != fp:
         raise ValueError(
             f"{sp}: split made for another dataset (n={doc.get('num_examples')}, fingerprint {doc.get('fingerprint')}); "

@@ -62,14 +62,23 @@ def opengl_view_matrix(world_from_camera: np.ndarray) -> np.ndarray:
     return np.diag([1.0, -1.0, -1.0, 1.0]) @ camera_from_world
 
 
-def opengl_projection_matrix(intr: Intrinsics, near: float, far: float) -> np.ndarray:
-    """OpenGL projection matrix reproducing pinhole ``intr`` exactly (principal point
-    included), with image row 0 at the top as returned by renderers that flip to image order."""
+#: PyBullet's TinyRenderer (3.2.7) returns images one row up from the pinhole model of the
+#: projection matrix it was given: row v shows what the model puts at row v + 1 (measured:
+#: the backprojected table plane is exact to 1 um with cy - 1 and off by 0.5-2.5 mm with cy;
+#: columns are exact). Pass ``row_shift=TINY_RENDERER_ROW_SHIFT`` to compensate.
+TINY_RENDERER_ROW_SHIFT = 1.0
+
+
+def opengl_projection_matrix(intr: Intrinsics, near: float, far: float, row_shift: float = 0.0) -> np.ndarray:
+    """OpenGL projection matrix of pinhole ``intr`` (principal point included), with image
+    row 0 at the top as returned by renderers that flip to image order. ``row_shift`` (px)
+    moves the principal point down to cancel a renderer's row offset (see
+    `TINY_RENDERER_ROW_SHIFT`); the hanging dataset (v1) was rendered without it."""
     w, h = intr.width, intr.height
     return np.array(
         [
             [2 * intr.fx / w, 0, 1 - 2 * intr.cx / w, 0],
-            [0, 2 * intr.fy / h, 2 * intr.cy / h - 1, 0],
+            [0, 2 * intr.fy / h, 2 * (intr.cy + row_shift) / h - 1, 0],
             [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)],
             [0, 0, -1, 0],
         ]

@@ -154,6 +154,128 @@ class HangingConfig:
 
 
 @dataclass
+class StripClothConfig:
+    """The cloth strip: ``length`` (along x) by ``width`` (m), mass-spring model on a coarse
+    ``sim_nodes`` grid (along, across) skinned to a ``visual_nodes`` grid whose middle row
+    holds the 241 label points (see `synth.strip`)."""
+
+    length: Any = _d(0.40, 0.05, 0.30, 0.50)
+    width: Any = _d(0.07, 0.015, 0.04, 0.10)
+    mass: Any = _d(0.02, 0.005, 0.012, 0.035)  # kg, whole strip
+    stiffness: Any = _d(170.0, 25.0, 120.0, 220.0)  # springElasticStiffness
+    bending: Any = _d(0.5, 0.2, 0.1, 1.2)  # springBendingStiffness
+    damping: Any = _d(0.1, 0.03, 0.03, 0.2)  # springDampingStiffness
+    friction: Any = _d(0.5, 0.15, 0.2, 1.0)  # frictionCoeff
+    sim_nodes: list[int] = field(default_factory=lambda: [25, 3])
+    visual_nodes: list[int] = field(default_factory=lambda: [241, 3])
+    collision_margin: float = 0.003  # m
+    self_collision: bool = True  # without it the folded layers pass through each other
+
+
+@dataclass
+class TableConfig:
+    """The table top (z = 0 in the strip frame) around the strip; hidden in a share of renders."""
+
+    half_extents: list[float] = field(default_factory=lambda: [0.6, 0.45])  # m, x and y
+    friction: Any = _d(0.6, 0.15, 0.2, 1.0)  # lateralFriction
+    hidden_probability: float = 0.2
+
+
+@dataclass
+class FoldConfig:
+    """The moving end's path from its rest point (length, 0, 0) to the place point
+    (place_x_ratio x length, place_y, place_z); parameters of `pipelines.paths`."""
+
+    path_types: list[str] = field(default_factory=lambda: ["triangular", "circular", "trapezoidal", "polygonal"])
+    place_x_ratio: Any = _d(0.12, 0.05, 0.05, 0.3)
+    place_y: Any = _d(0.0, 0.01, -0.02, 0.02)
+    place_z: float = 0.006  # m: two collision margins, on top of the lower layer
+    height: Any = _d(0.12, 0.03, 0.06, 0.2)  # m above the pick: triangular, trapezoidal
+    apex: Any = _d(0.5, 0.1, 0.3, 0.7)  # triangular apex, fraction of the distance
+    alpha: Any = _d(1.1, 0.15, 0.8, 1.45)  # rad, trapezoidal lift angle
+    beta: Any = _d(1.1, 0.15, 0.8, 1.45)  # rad, trapezoidal lowering angle
+    height_ratio: Any = _d(1.0, 0.15, 0.7, 1.3)  # circular and polygonal vertical semi-axis / R
+    waypoints: Any = _d(4.0, 1.0, 2.0, 7.0)  # polygonal interior waypoints (rounded)
+    waypoint_jitter: Any = _d(0.0, 0.08, -0.2, 0.2)  # x R, radial, per waypoint
+
+
+@dataclass
+class StripCameraConfig:
+    """A camera pointed at the strip's centre (+ jitter) from a random distance, elevation and
+    azimuth (degrees; azimuth about z from +x: 0 puts the camera on the +x side, beyond the
+    moving end)."""
+
+    width: int = 224
+    height: int = 224
+    fov_deg: Any = _d(50.0, 4.0, 40.0, 60.0)  # vertical field of view
+    distance: Any = _d(0.65, 0.1, 0.5, 0.95)  # m
+    elevation_deg: Any = _d(55.0, 15.0, 20.0, 88.0)
+    azimuth_deg: Any = _d(0.0, 90.0, -180.0, 180.0)
+    target_jitter: Any = _d(0.0, 0.02, -0.05, 0.05)  # m, per axis
+    near: float = 0.05
+    far: float = 10.0
+
+
+@dataclass
+class LightsConfig:
+    """``count`` point lights around the strip centre; intensity at ``reference_distance``
+    (m), inverse-square beyond; Lambertian shading plus an ambient term."""
+
+    count: int = 3
+    distance: Any = _d(1.2, 0.3, 0.5, 2.0)  # m
+    elevation_deg: Any = _d(55.0, 15.0, 15.0, 88.0)
+    azimuth_deg: Any = _d(0.0, 100.0, -180.0, 180.0)
+    intensity: Any = _d(0.6, 0.2, 0.1, 1.2)
+    ambient: Any = _d(0.25, 0.08, 0.05, 0.5)
+    reference_distance: float = 1.0
+
+
+@dataclass
+class TextureConfig:
+    """Uniform colour, or (with ``checker_probability``) a two-colour checkerboard whose
+    square side is drawn (m). Colour channels in [0, 1]."""
+
+    checker_probability: float = 0.5
+    square: Any = _d(0.03, 0.015, 0.005, 0.08)
+    channel: Any = _d(0.5, 0.25, 0.0, 1.0)
+
+
+@dataclass
+class StripSimConfig:
+    dt: float = 1.0 / 480.0
+    steps_per_frame: int = 8  # frames at 60 Hz of simulated time
+    frames: int = 251
+    move_frames: int = 231  # frames 1..move_frames move along the path; then the end holds
+
+
+@dataclass
+class StripChecks:
+    """Physics checks per frame; a failing trajectory is redrawn."""
+
+    max_stretch: float = 0.03  # relative change of the midline length
+    fixed_end_tolerance: float = 0.005  # m
+    max_tracking_error: float = 0.002  # m, moving end vs its path
+    max_coordinate: float = 2.0  # m
+    max_attempts: int = 10
+
+
+@dataclass
+class StripConfig:
+    name: str = "strip"
+    schema_version: int = 1
+    cloth: StripClothConfig = field(default_factory=StripClothConfig)
+    table: TableConfig = field(default_factory=TableConfig)
+    fold: FoldConfig = field(default_factory=FoldConfig)
+    camera: StripCameraConfig = field(default_factory=StripCameraConfig)
+    lights: LightsConfig = field(default_factory=LightsConfig)
+    strip_texture: TextureConfig = field(default_factory=TextureConfig)
+    table_texture: TextureConfig = field(default_factory=lambda: TextureConfig(square=Dist(0.05, 0.03, 0.015, 0.15)))
+    sim: StripSimConfig = field(default_factory=StripSimConfig)
+    checks: StripChecks = field(default_factory=StripChecks)
+    backgrounds_dir: str | None = None  # images for the backgrounds; None: procedural
+
+
+@dataclass
 class SynthConfig:
     """Top level of ``configs/synth.yaml``.
 
@@ -163,10 +285,12 @@ class SynthConfig:
 
     dataset: Any = MISSING
     preset: Preset = Preset.thesis
-    num_examples: int = 100
+    num_examples: int = 100  # hanging: examples
+    num_trajectories: int = 4  # strip: trajectories of sim.frames frames each
     seed: int = 0
     out: str = "data/hanging.h5"
-    shard_size: int = 50
+    shard_size: int | None = None  # items per shard; None: the scene's default
+    backgrounds_dir: str | None = None  # strip: folder of background pictures
     workers: int = 1
     overwrite: bool = False
     job: int = -1  # multirun: this job renders shards s with s % num_jobs == job
@@ -182,6 +306,7 @@ def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="synth_schema", node=SynthConfig)
     cs.store(group="dataset", name="hanging_schema", node=HangingConfig)
+    cs.store(group="dataset", name="strip_schema", node=StripConfig)
 
 
 class ConfigError(ValueError):
@@ -198,9 +323,9 @@ def _walk(node: Any, prefix: str):
 
 def check(cfg: DictConfig) -> None:
     """Range checks that the type system cannot express. Raises `ConfigError` naming the key."""
-    ints = {"num_examples": 1, "shard_size": 1, "workers": 1, "num_jobs": 1, "seed": 0}
+    ints = {"num_examples": 1, "num_trajectories": 1, "shard_size": 1, "workers": 1, "num_jobs": 1, "seed": 0}
     for key, lo in ints.items():
-        if cfg[key] < lo:
+        if cfg[key] is not None and cfg[key] < lo:
             raise ConfigError(f"{key} must be >= {lo}, got {cfg[key]}")
     if not (cfg.job == -1 or 0 <= cfg.job < cfg.num_jobs):
         raise ConfigError(f"job must be -1 (all shards) or in [0, num_jobs={cfg.num_jobs}), got {cfg.job}")
@@ -225,6 +350,8 @@ def check(cfg: DictConfig) -> None:
             raise ConfigError(f"{key}.mean {d.mean} lies outside [low, high] = [{d.low}, {d.high}]")
     if ds.name == "hanging":
         _check_hanging(ds)
+    elif ds.name == "strip":
+        _check_strip(ds)
 
 
 def _dist_keys(node: DictConfig, prefix: str) -> list[str]:
@@ -275,3 +402,51 @@ def _check_hanging(ds: DictConfig) -> None:
     steps = 1.0 / (ds.sim.fps * ds.sim.dt)
     if abs(steps - round(steps)) > 1e-6:
         raise ConfigError(f"1 / (dataset.sim.fps * dataset.sim.dt) must be an integer, got {steps:.4f}")
+
+
+def _check_strip(ds: DictConfig) -> None:
+    c, sim = ds.cloth, ds.sim
+    if len(c.sim_nodes) != 2 or min(c.sim_nodes) < 2:
+        raise ConfigError(f"dataset.cloth.sim_nodes must be [along >= 2, across >= 2], got {list(c.sim_nodes)}")
+    va, vc = c.visual_nodes
+    sa, sc = c.sim_nodes
+    if len(c.visual_nodes) != 2 or vc % 2 == 0 or (va - 1) % (sa - 1) or (vc - 1) % (sc - 1):
+        raise ConfigError(
+            "dataset.cloth.visual_nodes must be [along, across] with an odd count across (a middle row for the midline) "
+            f"that refine sim_nodes {list(c.sim_nodes)} by whole factors, got {list(c.visual_nodes)}"
+        )
+    if va != 241:
+        raise ConfigError(f"dataset.cloth.visual_nodes[0] must be 241 (the published label has 241 points), got {va}")
+    for key, value in {
+        "dataset.cloth.collision_margin": c.collision_margin,
+        "dataset.camera.width": ds.camera.width,
+        "dataset.camera.height": ds.camera.height,
+        "dataset.camera.near": ds.camera.near,
+        "dataset.lights.count": ds.lights.count,
+        "dataset.lights.reference_distance": ds.lights.reference_distance,
+        "dataset.sim.dt": sim.dt,
+        "dataset.sim.steps_per_frame": sim.steps_per_frame,
+        "dataset.sim.frames": sim.frames - 1,
+        "dataset.checks.max_attempts": ds.checks.max_attempts,
+    }.items():
+        if value <= 0:
+            raise ConfigError(f"{key} must be > {'1' if key.endswith('frames') else '0'}, got {OmegaConf.select(ds, key[8:])}")
+    if not 1 <= sim.move_frames < sim.frames:
+        raise ConfigError(f"dataset.sim.move_frames must lie in [1, frames={sim.frames}), got {sim.move_frames}")
+    if ds.camera.far <= ds.camera.near:
+        raise ConfigError(f"dataset.camera.far ({ds.camera.far}) must exceed near ({ds.camera.near})")
+    from pipelines.paths import PathType
+
+    known = [t.name for t in PathType]
+    bad = [t for t in ds.fold.path_types if t not in known]
+    if bad or not ds.fold.path_types:
+        raise ConfigError(f"dataset.fold.path_types must be a non-empty subset of {known}, got {list(ds.fold.path_types)}")
+    for key in ("table.hidden_probability", "strip_texture.checker_probability", "table_texture.checker_probability"):
+        v = OmegaConf.select(ds, key)
+        if not 0 <= v <= 1:
+            raise ConfigError(f"dataset.{key} must lie in [0, 1], got {v}")
+    if ds.backgrounds_dir is not None:
+        from pathlib import Path
+
+        if not Path(ds.backgrounds_dir).is_dir():
+            raise ConfigError(f"backgrounds_dir must be a folder of pictures, got {ds.backgrounds_dir!r} (not a directory)")

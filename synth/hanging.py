@@ -370,6 +370,8 @@ class HangingScene:
     """The hanging scene as the writer sees it (`synth.writer.Scene`)."""
 
     name = "hanging"
+    count_key = "num_examples"
+    default_shard_size = 50
     rows_per_item = 1
 
     def __init__(self, cfg: DictConfig, randomize: bool):

@@ -1,8 +1,13 @@
-"""`python -m synth.preview FILE.h5 out=PNG [n=8] [seed=0]`: look at a hanging dataset.
+"""`python -m synth.preview FILE.h5 out=PNG [n=8] [seed=0]`: look at a dataset.
 
-Top: a grid of depth maps (gist_stern colour map, metres, clipped at 2 m as the network sees
-them) with their label, as thesis figure 3.6. Bottom: the CoM trajectories of those examples
-(height z against time, and the y-z side view), coloured by label, with t_floor.
+Hanging: a grid of depth maps (gist_stern colour map, metres, clipped at 2 m as the network
+sees them) with their label, as thesis figure 3.6; below, the CoM trajectories of those
+examples (height z against time, and the y-z side view), coloured by label, with t_floor.
+
+Strip: a grid of random frames as thesis figure 6.5; below, the same frames with their
+241-point midline label projected through the stored camera (colour runs from the fixed end,
+blue, to the moving end, red) and the strip mask's outline, then one trajectory's midlines
+in the strip frame's x-z plane.
 """
 
 from __future__ import annotations
@@ -12,10 +17,70 @@ from pathlib import Path
 
 import numpy as np
 
-from datasets.schema import open_checked
+from datasets.schema import dataset_kind, open_checked
 
 
 def preview(path: str | Path, out: str | Path, n: int = 8, seed: int = 0) -> Path:
+    with open_checked(path, kind=None) as f:
+        kind = dataset_kind(f)
+    return (strip_preview if kind == "strip" else hanging_preview)(path, out, n, seed)
+
+
+def strip_preview(path: str | Path, out: str | Path, n: int = 8, seed: int = 0) -> Path:
+    import cv2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipelines.paths import PathType
+
+    with open_checked(path, kind="strip") as f:
+        total = f["rgb"].shape[0]
+        rows = np.sort(np.random.default_rng(seed).choice(total, size=min(n, total), replace=False)).tolist()
+        rgb, mask, mid = f["rgb"][rows], f["mask"][rows], f["midline"][rows]
+        pose, intr = f["camera_pose"][rows], f["camera_intrinsics"][rows]
+        pt, frame, traj = f["path_type"][rows], f["frame"][rows], f["trajectory"][rows]
+        frames = int(f.attrs["frames_per_trajectory"])
+        t0 = int(traj[0])
+        one = f["midline"][t0 * frames : (t0 + 1) * frames] if (t0 + 1) * frames <= total else f["midline"][:frames]
+    cols = 4
+    grid_rows = int(np.ceil(len(rows) / cols))
+    fig = plt.figure(figsize=(3.0 * cols, 3.0 * 2 * grid_rows + 3.0))
+    gs = fig.add_gridspec(2 * grid_rows + 1, cols, height_ratios=[1] * (2 * grid_rows) + [0.9])
+    for k, r in enumerate(rows):
+        ax = fig.add_subplot(gs[k // cols, k % cols])
+        ax.imshow(rgb[k])
+        ax.set_title(f"#{r} {PathType(int(pt[k])).name} t{traj[k]} f{frame[k]}", fontsize=8)
+        ax.axis("off")
+        ax = fig.add_subplot(gs[grid_rows + k // cols, k % cols])
+        ax.imshow((rgb[k] * 0.5).astype(np.uint8))
+        contours, _ = cv2.findContours(mask[k], cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        for c in contours:
+            ax.plot(c[:, 0, 0], c[:, 0, 1], color="w", lw=0.6)
+        cam = (mid[k] - pose[k][:3, 3]) @ pose[k][:3, :3]
+        fx, fy, cx, cy = intr[k]
+        u, v = fx * cam[:, 0] / cam[:, 2] + cx, fy * cam[:, 1] / cam[:, 2] + cy
+        ax.scatter(u, v, c=np.arange(len(u)), cmap="coolwarm", s=1.5)
+        ax.set_xlim(0, rgb.shape[2])
+        ax.set_ylim(rgb.shape[1], 0)
+        ax.set_title("label projected, mask outline", fontsize=8)
+        ax.axis("off")
+    ax = fig.add_subplot(gs[2 * grid_rows, :])
+    for i in range(0, len(one), max(1, len(one) // 12)):
+        ax.plot(one[i, :, 0], one[i, :, 2], lw=1, color=plt.cm.viridis(i / max(1, len(one) - 1)))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m), strip frame")
+    ax.set_ylabel("z (m)")
+    ax.set_title(f"trajectory {t0}: midline every {max(1, len(one) // 12)} frames (dark: early)", fontsize=9)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
+
+
+def hanging_preview(path: str | Path, out: str | Path, n: int = 8, seed: int = 0) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")

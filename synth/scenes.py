@@ -10,4 +10,8 @@ def factory(name: str) -> SceneFactory:
         from synth.hanging import HangingScene
 
         return HangingScene
-    raise ValueError(f"unknown dataset {name!r}; expected one of: hanging")
+    if name == "strip":
+        from synth.strip import StripScene
+
+        return StripScene
+    raise ValueError(f"unknown dataset {name!r}; expected one of: hanging, strip")

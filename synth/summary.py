@@ -14,7 +14,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args or not args[0].endswith(".h5") or any(not a.startswith("out=") for a in args[1:]):
         print("usage: python -m synth.summary FILE.h5 [out=JSON]", file=sys.stderr)
         return 2
-    with open_checked(args[0]) as f:
+    with open_checked(args[0], kind=None) as f:
         summary = json.loads(f.attrs.get("summary", "{}"))
     text = json.dumps(summary, indent=1, sort_keys=True)
     print(text)

@@ -63,9 +63,14 @@ class Item:
 
 
 class Scene(Protocol):
-    """A synthesis scene as the writer sees it."""
+    """A synthesis scene as the writer sees it. Class attributes: ``count_key`` (the config
+    key that counts items: ``num_examples``, ``num_trajectories``), ``default_shard_size``
+    (items per shard when ``shard_size`` is null) and ``rows_per_item`` (rows of the file
+    one item fills)."""
 
     name: str
+    count_key: str
+    default_shard_size: int
     rows_per_item: int
     isolate: bool  # True: one fresh process per item (PyBullet state leaks between runs)
 
@@ -80,13 +85,21 @@ class Scene(Protocol):
 SceneFactory = Callable[[DictConfig, bool], Scene]
 
 
-def content_config(cfg: DictConfig) -> DictConfig:
-    """The part of the config that determines the bytes (execution keys removed)."""
+COUNT_KEYS = ("num_examples", "num_trajectories")
+ITEM_NAMES = {"num_examples": "example", "num_trajectories": "trajectory"}
+
+
+def content_config(cfg: DictConfig, factory: SceneFactory) -> DictConfig:
+    """The part of the config that determines the bytes: execution keys removed, the count
+    key of the other scenes removed, ``shard_size`` resolved to the scene's default, and the
+    top-level ``backgrounds_dir`` removed (a scene that uses it holds it in ``dataset``)."""
     from synth.config import EXECUTION_KEYS
 
     c = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
-    for key in EXECUTION_KEYS:
+    for key in (*EXECUTION_KEYS, "backgrounds_dir", *(k for k in COUNT_KEYS if k != factory.count_key)):
         c.pop(key, None)
+    if c.get("shard_size") is None:
+        c["shard_size"] = int(factory.default_shard_size)
     return OmegaConf.create(c)
 
 
@@ -192,20 +205,35 @@ def _shard_ok(path: Path, chash: str, start: int, stop: int) -> bool:
         return False
 
 
-def _write_shard(path: Path, fields: list[Field], items: list[tuple[Item, list[str]]], start: int, stop: int, chash: str) -> None:
-    rows = sum(len(next(iter(it.arrays.values()))) for it, _ in items)
-    tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
-        create_datasets(f, fields, rows)
-        r = 0
-        for item, _ in items:
-            k = len(next(iter(item.arrays.values())))
-            for fd in fields:
-                f[fd.name][r : r + k] = item.arrays[fd.name]
-            r += k
-        redraws = [[start + i, reasons] for i, (_, reasons) in enumerate(items) if reasons]
-        write_attrs(f, {"config_hash": chash, "start": start, "stop": stop, "redraws": json.dumps(redraws), "complete": True})
-    _fsync_replace(tmp, path)
+class _ShardWriter:
+    """Writes one shard's items as they arrive (memory: one item), then commits it
+    atomically with `commit`; `abort` removes the partial file."""
+
+    def __init__(self, path: Path, fields: list[Field], rows: int):
+        self.path, self.fields = path, fields
+        self.tmp = path.with_name(path.name + ".tmp")
+        self.f = h5py.File(self.tmp, "w")
+        create_datasets(self.f, fields, rows)
+        self.row = 0
+        self.redraws: list = []
+
+    def add(self, index: int, item: Item, reasons: list[str]) -> None:
+        k = len(next(iter(item.arrays.values())))
+        for fd in self.fields:
+            self.f[fd.name][self.row : self.row + k] = item.arrays[fd.name]
+        self.row += k
+        if reasons:
+            self.redraws.append([index, reasons])
+
+    def commit(self, start: int, stop: int, chash: str) -> None:
+        write_attrs(self.f, {"config_hash": chash, "start": start, "stop": stop, "redraws": json.dumps(self.redraws), "complete": True})
+        self.f.close()
+        _fsync_replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        if self.f.id.valid:
+            self.f.close()
+        self.tmp.unlink(missing_ok=True)
 
 
 # ---------------------------------------------------------------------------------------
@@ -221,12 +249,12 @@ def run(cfg: DictConfig, factory: SceneFactory) -> Path | None:
     from synth.config import Preset
 
     paths = Paths(Path(cfg.out))
-    content = content_config(cfg)
+    content = content_config(cfg, factory)
     chash = config_hash(content)
     cfg_yaml = OmegaConf.to_yaml(content, sort_keys=True)
     randomize = Preset(cfg.preset) is Preset.randomized
-    n = int(cfg.num_examples)
-    size = int(cfg.shard_size)
+    n = int(content[factory.count_key])
+    size = int(content.shard_size)
     num_shards = (n + size - 1) // size
 
     if paths.out.exists():
@@ -316,15 +344,20 @@ def _render(cfg, scene, factory, dataset_yaml, randomize, todo, bounds, paths, c
         it = iter(results)
         for k in todo:
             start, stop = bounds[k]
-            items, lines, t0 = [], [], time.perf_counter()
-            for _ in range(start, stop):
-                index, item, reasons = next(it)
-                items.append((item, reasons))
-                cpu = sum(item.cpu_seconds.values())
-                redo = f" redrawn after {reasons}" if reasons else ""
-                lines.append(f"example {index}: {item.note}{redo} cpu {cpu:.3f}s")
-                bar.update(1)
-            _write_shard(paths.shard(k), fields, items, start, stop, chash)
+            lines, t0 = [], time.perf_counter()
+            shard = _ShardWriter(paths.shard(k), fields, (stop - start) * scene.rows_per_item)
+            try:
+                for _ in range(start, stop):
+                    index, item, reasons = next(it)
+                    shard.add(index, item, reasons)
+                    cpu = ", ".join(f"{key} {v:.3f}" for key, v in item.cpu_seconds.items())
+                    redo = f" redrawn after {reasons}" if reasons else ""
+                    lines.append(f"{ITEM_NAMES[scene.count_key]} {index}: {item.note}{redo} cpu s: {cpu}")
+                    bar.update(1)
+                shard.commit(start, stop, chash)
+            except BaseException:
+                shard.abort()
+                raise
             lines.append(f"shard {k} [{start}, {stop}) committed in {time.perf_counter() - t0:.1f}s wall")
             _write_text_atomic(paths.shard_log(k), "\n".join(lines) + "\n")
     finally:
@@ -332,6 +365,19 @@ def _render(cfg, scene, factory, dataset_yaml, randomize, todo, bounds, paths, c
         if pool is not None:
             pool.terminate()
             pool.join()
+
+
+def _copy_rows(src: h5py.Dataset, dst: h5py.Dataset, row: int, chunked_per_row: bool) -> None:
+    """Copy ``src`` into ``dst`` from ``row`` on. One-row chunks are copied as their stored
+    (compressed) bytes: both files use the same filters, so the result is the same as a
+    decompress-recompress, without the cost."""
+    if not chunked_per_row:
+        dst[row : row + len(src)] = src[:]
+        return
+    zeros = (0,) * (src.ndim - 1)
+    for i in range(len(src)):
+        mask, data = src.id.read_direct_chunk((i, *zeros))
+        dst.id.write_direct_chunk((row + i, *zeros), data, mask)
 
 
 def _run_logger(paths: Paths) -> logging.Logger:
@@ -368,6 +414,7 @@ def merge(out: str | Path) -> Path:
     scene = scenes.factory(content.dataset.name)(content.dataset, Preset(content.preset) is Preset.randomized)
     fields = scene.fields()
     rows = n * scene.rows_per_item
+    log.info("merging %d shards of %s", manifest["num_shards"], paths.out)
     tmp = paths.out.with_name(paths.out.name + ".tmp")
     redraws: list = []
     try:
@@ -378,7 +425,7 @@ def merge(out: str | Path) -> Path:
                 with h5py.File(paths.shard(k), "r") as s:
                     m = s[fields[0].name].shape[0]
                     for fd in fields:
-                        f[fd.name][r : r + m] = s[fd.name][:]
+                        _copy_rows(s[fd.name], f[fd.name], r, fd.compress)
                     redraws += json.loads(s.attrs["redraws"])
                     r += m
             attrs = dict(scene.file_attrs())
