@@ -75,7 +75,9 @@ def make_split(path: str | Path, seed: int = SPLIT_SEED) -> dict[str, np.ndarray
         ids, first = np.unique(traj, return_index=True)
         by_traj = stratified_split(path_type[first], seed)
         split = {k: np.flatnonzero(np.isin(traj, ids[v])).astype(np.int64) for k, v in by_traj.items()}
-        doc.update(stratify="path_type per trajectory", unit="trajectory", **{f"{k}_trajectories": ids[v].tolist() for k, v in by_traj.items()})
+        doc.update(
+            stratify="path_type per trajectory", unit="trajectory", **{f"{k}_trajectories": ids[v].tolist() for k, v in by_traj.items()}
+        )
     else:
         split = stratified_split(fell, seed)
         doc.update(stratify="fell", unit="example")

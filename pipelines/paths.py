@@ -103,7 +103,9 @@ def triangular(pick, place, h: float, apex: float = 0.5) -> np.ndarray:
 def circular(pick, place, n: int = 64, height_ratio: float = 1.0) -> np.ndarray:
     """Eqs. 4.7-4.8: the half circle of radius R = |place - pick| / 2 through both points,
     in the vertical plane that holds them, from pick to place. ``height_ratio`` scales its
-    vertical semi-axis (1 = the thesis's circle; other values make a half ellipse). (n, 3)."""
+    vertical semi-axis (1 = the thesis's circle; other values make a half ellipse). When the
+    two points differ in height the diameter joins them (tilted), so both ends are exact;
+    eq. 4.7 as printed starts and ends at their mean height. (n, 3)."""
     pick, place = _points(pick, place)
     if n < 2:
         raise ValueError(f"n must be >= 2 samples, got {n}")

@@ -30,7 +30,6 @@ self-collision leaks state between connections of one process, in a fresh proces
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import tempfile
 import time
@@ -124,7 +123,11 @@ PARAM_UNITS = {
     "table_hidden": "0/1",
     "background_kind": "index into background_kinds attribute",
     "background_index": "index into backgrounds attribute, -1 procedural",
-    **{f"light{k}_{q}": u for k in range(3) for q, u in (("distance", "m"), ("elevation_deg", "deg"), ("azimuth_deg", "deg"), ("intensity", "at reference_distance"))},
+    **{
+        f"light{k}_{q}": u
+        for k in range(3)
+        for q, u in (("distance", "m"), ("elevation_deg", "deg"), ("azimuth_deg", "deg"), ("intensity", "at reference_distance"))
+    },
     **{f"{o}_checker": "0 uniform, 1 checkerboard" for o in ("strip", "table")},
     **{f"{o}_square": "m, checker square side" for o in ("strip", "table")},
     **{f"{o}_{c}{i}": "colour channel in [0, 1]" for o in ("strip", "table") for c in "rgb" for i in (1, 2)},
@@ -204,7 +207,9 @@ class FrameDraw:
     table_texture: np.ndarray
 
 
-def _texture(tc: DictConfig, rng: np.random.Generator, extent: tuple[float, float], size: tuple[int, int], prefix: str, p: dict) -> np.ndarray:
+def _texture(
+    tc: DictConfig, rng: np.random.Generator, extent: tuple[float, float], size: tuple[int, int], prefix: str, p: dict
+) -> np.ndarray:
     checker = bool(rng.uniform() < tc.checker_probability)
     square = draw(tc.square, rng, True)
     c1 = [draw(tc.channel, rng, True) for _ in range(3)]
@@ -337,7 +342,9 @@ class _World:
         self.table_centre = np.array([L / 2, 0.0, -TABLE_DEPTH])
         qv, quv, qf = strip_grid((2, 2), 2 * hx, 2 * hy)
         write_obj(self.tmp / "table.obj", qv - [hx, 0, 0], quv, qf)
-        table_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.02], collisionFramePosition=[0, 0, -0.02], physicsClientId=c)
+        table_col = pb.createCollisionShape(
+            pb.GEOM_BOX, halfExtents=[hx, hy, 0.02], collisionFramePosition=[0, 0, -0.02], physicsClientId=c
+        )
         table_vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(self.tmp / "table.obj"), physicsClientId=c)
         self.table = pb.createMultiBody(0, table_col, table_vis, basePosition=self.table_centre.tolist(), physicsClientId=c)
         pb.changeDynamics(self.table, -1, lateralFriction=p["table_friction"], physicsClientId=c)
@@ -656,11 +663,11 @@ class StripScene:
         self.cfg = plain(cfg)  # DictConfig attribute access cost ~10% of a frame
         self.rows_per_item = int(cfg.sim.frames)
         self.backgrounds = appearance.list_backgrounds(cfg.backgrounds_dir) if cfg.backgrounds_dir else []
-        if not self.backgrounds and os.environ.get("LAUNDRYLAB_QUIET_BACKGROUNDS") is None:
-            import logging
-
-            logging.getLogger("synth").info("strip: no backgrounds_dir given; using procedural backgrounds (noise, gradients, shapes, stripes)")
-            os.environ["LAUNDRYLAB_QUIET_BACKGROUNDS"] = "1"
+        self.notes = (
+            [f"strip: {len(self.backgrounds)} background pictures from {cfg.backgrounds_dir}"]
+            if self.backgrounds
+            else ["strip: no backgrounds_dir given; using procedural backgrounds (noise, gradients, shapes, stripes)"]
+        )
 
     def fields(self) -> list[Field]:
         c = self.cfg

@@ -73,6 +73,7 @@ class Scene(Protocol):
     default_shard_size: int
     rows_per_item: int
     isolate: bool  # True: one fresh process per item (PyBullet state leaks between runs)
+    notes: list[str]  # optional: lines for the run log (e.g. where backgrounds come from)
 
     def fields(self) -> list[Field]: ...
     def make(self, index: int, seed: int, attempt: int) -> Item: ...
@@ -303,6 +304,8 @@ def run(cfg: DictConfig, factory: SceneFactory) -> Path | None:
         cfg.workers,
         chash,
     )
+    for note in getattr(scene, "notes", []):
+        run_log.info(note)
     if todo:
         _render(cfg, scene, factory, OmegaConf.to_yaml(content.dataset), randomize, todo, bounds, paths, chash, done_items, total_items)
     if cfg.job != -1 or not cfg.merge:
