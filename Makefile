@@ -35,6 +35,7 @@ demo: $(STAMP)
 
 synth: $(STAMP)
 	$(BIN)/python -m synth dataset=hanging preset=thesis num_examples=15000 seed=0 out=data/hanging.h5 workers=$(WORKERS)
+	$(BIN)/python -m synth dataset=strip num_trajectories=116 seed=0 out=data/strip.h5 workers=$(WORKERS)
 
 # The thesis experiment on data/hanging.h5 (resumable: rerun continues from last.ckpt)
 train: $(STAMP)
@@ -50,6 +51,7 @@ export: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/synth_hanging.py
+	$(BIN)/python bench/synth_strip.py
 	$(BIN)/python bench/hangnet_throughput.py $(DEMO)/hanging.h5
 
 lint: $(STAMP)
