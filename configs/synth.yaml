@@ -12,7 +12,7 @@ preset: thesis        # thesis | randomized
 num_examples: 100     # hanging
 num_trajectories: 4   # strip (251 frames each)
 seed: 0
-out: data/hanging.h5
+out: data/${dataset.name}.h5   # data/hanging.h5, data/strip.h5
 shard_size: null      # items per shard; null: the scene default (hanging 50, strip 2)
 backgrounds_dir: null # strip: a folder of background pictures (else procedural ones)
 workers: 1

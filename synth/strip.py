@@ -188,7 +188,9 @@ def sample_trajectory(cfg: DictConfig, index: int, rng: np.random.Generator) -> 
         dist = float(np.hypot(*(place - pick)[:2]))
         h = p["path_height"]
         # keep the oblique segments inside the distance: shrink h if the drawn angles need it
-        h = min(h, 0.95 * dist / (1 / np.tan(p["path_alpha"]) + 1 / np.tan(p["path_beta"])) + place[2])
+        dz = place[2] - pick[2]
+        cot_a, cot_b = 1 / np.tan(p["path_alpha"]), 1 / np.tan(p["path_beta"])
+        h = min(h, 0.95 * (dist + dz * cot_b) / (cot_a + cot_b))  # h cot a + (h - dz) cot b <= dist
         p["path_height"] = h
         poly = paths.trapezoidal(pick, place, h, p["path_alpha"], p["path_beta"])
     elif kind is paths.PathType.circular:

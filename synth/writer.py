@@ -128,7 +128,8 @@ def make_item(scene: Scene, index: int, seed: int, max_attempts: int) -> tuple[I
             return item, reasons
         except PhysicsFailure as e:
             reasons.append(e.reason)
-    raise RuntimeError(f"example {index}: physics failed {max_attempts} times in a row ({reasons}); check the scene parameters")
+    what = ITEM_NAMES.get(getattr(scene, "count_key", ""), "item")
+    raise RuntimeError(f"{what} {index}: physics failed {max_attempts} times in a row ({reasons}); check the scene parameters")
 
 
 def _work(args: tuple[int, int, int]) -> tuple[int, Item, list[str]]:
