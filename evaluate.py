@@ -2,6 +2,7 @@
 
     python evaluate.py task=hanging classifier=runs/hangnet_classification/checkpoints/last.ckpt \
         trajectory=runs/hangnet_trajectory/checkpoints/last.ckpt
+    python evaluate.py task=unfold unfold.trials_7_3=5 unfold.trials_7_4=20   # -> reports/unfolding/
 """
 
 from __future__ import annotations
@@ -9,9 +10,14 @@ from __future__ import annotations
 import logging
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, open_dict
 
-TASKS = ("hanging",)
+TASKS = ("hanging", "unfold")
+NAMES = {"hanging": "hanging", "unfold": "unfolding"}
+LABELS = {
+    "hanging": "thesis experiment: full dataset, thesis training settings",
+    "unfold": "simulated replay of the thesis's unfolding experiments (PyBullet cloth, not the thesis's robots)",
+}
 
 
 @hydra.main(version_base="1.3", config_path="configs", config_name="evaluate")
@@ -19,9 +25,18 @@ def main(cfg: DictConfig) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if cfg.task not in TASKS:
         raise ValueError(f"task must be one of {TASKS}, got {cfg.task!r}")
-    from evaluation import hanging
+    with open_dict(cfg):
+        cfg.name = cfg.name or NAMES[cfg.task]
+        cfg.out = cfg.out or f"reports/{cfg.name}"
+        cfg.label = cfg.label or LABELS[cfg.task]
+    if cfg.task == "unfold":
+        from evaluation import unfolding
 
-    hanging.run(cfg)
+        unfolding.run(cfg)
+    else:
+        from evaluation import hanging
+
+        hanging.run(cfg)
 
 
 if __name__ == "__main__":

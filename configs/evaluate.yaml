@@ -1,18 +1,19 @@
 # python evaluate.py [task=hanging] [name=...] data_file=... classifier=CKPT trajectory=CKPT regression='{10: CKPT, 25: CKPT}'
+# python evaluate.py task=unfold [unfold.trials_7_3=5 unfold.trials_7_4=20 unfold.workers=2 ...]
 defaults:
   - _self_
   - override hydra/job_logging: stdout
 
-task: hanging
-name: hanging
-out: reports/${name}
+task: hanging         # hanging | unfold
+name: null            # default: the task's report name (hanging, unfolding)
+out: null             # default: reports/${name}
 data_file: data/hanging.h5
 classifier: runs/hangnet_classification/checkpoints/best.ckpt
 trajectory: null
 regression: {}
 subset: 200           # the table 7.2 subset of the test split
 seed: 0
-label: "thesis experiment: full dataset, thesis training settings"
+label: null          # default per task
 release:
   episodes: 20
   candidates: 5
@@ -21,3 +22,14 @@ hydra:
   output_subdir: null
   run:
     dir: .
+
+# task=unfold (thesis 7.2, evaluation/unfolding.py)
+unfold:
+  categories: [skirt, jacket, pants, polo, robe, hoodie]
+  trials_7_3: 5        # per category, both variants (thesis table 7.3)
+  trials_7_4: 20       # per category, 3D variant (thesis table 7.4; trials 0-4 are 7.3's)
+  variants: [colour, 3d]
+  methods: [thesis, ours]   # watershed + bumpiness; threshold clustering + steps rule (evaluation/unfolding.py)
+  workers: 2
+  overlays: true
+  scene: {}            # synth.unfolding.SceneConfig overrides, e.g. {max_edge: 0.04}

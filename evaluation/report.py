@@ -95,3 +95,32 @@ def write_metrics(out: Path, metrics: dict) -> Path:
     path = out / "metrics.json"
     path.write_text(json.dumps(metrics, indent=1, sort_keys=True))
     return path
+
+
+def unfold_overlay(ax, plan, title: str = "", truth_layers: np.ndarray | None = None) -> None:
+    """Thesis fig. 7.8 on one axis: the height map (mm), the simplified contour, the kept
+    (cyan) and discarded (yellow) candidate paths, the highest region's outline, the fold edge
+    (red), the pick (o) and place (x) points; the true folded region dashed when given."""
+    h = np.where(plan.mask, plan.clusters.denoised if plan.clusters is not None else 0, np.nan) * 1e3
+    ax.imshow(h, cmap="viridis", interpolation="nearest")
+    c = np.vstack([plan.contour, plan.contour[:1]]) if len(plan.contour) else np.zeros((0, 2))
+    ax.plot(c[:, 1], c[:, 0], "w-", lw=1)
+    if plan.clusters is not None:
+        ax.contour(plan.clusters.labels == plan.clusters.highest, levels=[0.5], colors="orange", linewidths=1)
+        hp = plan.clusters.highest_point
+        if plan.candidates is not None:
+            for k, m in enumerate(plan.candidates.midpoints):
+                ax.plot([hp[1], m[1]], [hp[0], m[0]], "-", color="c" if plan.candidates.kept[k] else "y", lw=0.6)
+        ax.plot(hp[1], hp[0], "w^", ms=4)
+    if truth_layers is not None:
+        ax.contour(truth_layers >= 2, levels=[0.5], colors="red", linewidths=0.8, linestyles="dashed")
+    if plan.fold_edge is not None:
+        (r0, c0), (r1, c1) = plan.fold_edge
+        ax.plot([c0, c1], [r0, r1], "r-", lw=2)
+        ax.plot(plan.pick_px[1], plan.pick_px[0], "ro", ms=6, mfc="none")
+        ax.plot(plan.place_px[1], plan.place_px[0], "rx", ms=6)
+        ax.annotate("", xy=(plan.place_px[1], plan.place_px[0]), xytext=(plan.pick_px[1], plan.pick_px[0]),
+                    arrowprops=dict(arrowstyle="->", color="r", lw=1))  # fmt: skip
+    ax.set_title(title or ("unfolded: " + plan.reason if plan.unfolded else ""), fontsize=7)
+    ax.set_xticks([])
+    ax.set_yticks([])

@@ -1,0 +1,196 @@
+"""The unfolding planner (thesis chapter 4): segmentation -> contour -> clustering -> pick and
+place, with every stage's output kept on the returned `UnfoldPlan`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipelines.geometry import Intrinsics
+from pipelines.unfold.clustering import Clusters, cluster_heights, threshold_clusters
+from pipelines.unfold.contour import garment_contour, largest_blob
+from pipelines.unfold.pick_place import PICKS, RULES, Candidates, candidate_paths, choose_fold_edge, farthest_point, mirror, pick_point
+from pipelines.unfold.segmentation import HeightMap, colour_heightmap, segment_cloud
+
+#: One garment layer (m). Only the ``steps`` rule and the "already unfolded" test use it:
+#: jumps above half of it count as layer steps.
+LAYER_STEP = 0.004
+SAMPLE_STEP = 1.0  # px, l of eq. 4.2 (the authors' code)
+CLUSTERINGS = ("watershed", "threshold")  # thesis, ours (see `clustering`)
+MIN_GARMENT_PX = 50
+
+
+@dataclass
+class UnfoldPlan:
+    """Result of `plan_unfold`. Pixel coordinates are (row, col) of the height map.
+
+    ``unfolded`` True means no layer step was found (``reason`` says why) and there is no
+    action: ``pick_px``, ``place_px`` and ``fold_edge`` are None. Otherwise ``fold_edge`` is
+    the contour edge ((row, col), (row, col)), ``pick_px`` / ``place_px`` the action.
+    ``bumpiness`` (m) holds one value per kept candidate path (``candidates`` has all edges).
+    Intermediate stages: ``mask`` (H, W) bool, ``contour`` (K, 2), ``clusters``; ``heightmap``
+    is set when the plan started from a sensor (it converts pixels to 3D points)."""
+
+    pick_px: tuple[int, int] | None
+    place_px: tuple[float, float] | None
+    fold_edge: tuple[tuple[float, float], tuple[float, float]] | None
+    bumpiness: np.ndarray
+    mask: np.ndarray
+    contour: np.ndarray
+    clusters: Clusters | None
+    candidates: Candidates | None
+    rule: str
+    resolution: float
+    unfolded: bool = False
+    reason: str = ""
+    heightmap: HeightMap | None = None
+    stages: dict = field(default_factory=dict)
+
+    def pick_place_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pick and place as 3D points in the input frame (m); needs ``heightmap``. The place
+        point is on the table (height 0)."""
+        if self.heightmap is None or self.pick_px is None:
+            raise ValueError("no action to convert: the plan is unfolded or did not start from a sensor")
+        return self.heightmap.to_input(self.pick_px), self.heightmap.to_input(self.place_px, height=0.0)
+
+
+def _check_height(height: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    h = np.asarray(height)
+    if h.ndim != 2 or min(h.shape) < 8:
+        raise ValueError(f"height must be an (H, W) map with H, W >= 8, got shape {h.shape}")
+    if not np.issubdtype(h.dtype, np.floating):
+        raise ValueError(f"height must be float metres above the table, got dtype {h.dtype}")
+    if np.isinf(h).any():
+        raise ValueError("height must not hold inf (use 0 or NaN off the garment)")
+    nan = np.isnan(h)
+    if mask is None:
+        m = ~nan & (h > 0)
+    else:
+        m = np.asarray(mask)
+        if m.shape != h.shape:
+            raise ValueError(f"mask must have the height map's shape {h.shape}, got {m.shape}")
+        if m.dtype != bool and not np.issubdtype(m.dtype, np.integer):
+            raise ValueError(f"mask must be bool or integer, got dtype {m.dtype}")
+        m = m.astype(bool)
+        if (m & nan).any():
+            raise ValueError(f"height is NaN on {int((m & nan).sum())} pixels inside the mask")
+    if (h[m] < -1e-6).any():
+        raise ValueError(f"height must be >= 0 m above the table on the garment, got min {float(h[m].min()):.4g}")
+    return np.where(nan, 0.0, h).astype(np.float32), m
+
+
+def plan_unfold(
+    height: np.ndarray,
+    mask: np.ndarray | None = None,
+    resolution: float = 0.005,
+    rule: str = "bumpiness",
+    layer_step: float = LAYER_STEP,
+    step: float = SAMPLE_STEP,
+    equalize: bool = False,
+    clustering: str = "watershed",
+    pick: str = "extend",
+) -> UnfoldPlan:
+    """Plan one unfolding action on a top-view height map.
+
+    ``height`` (H, W) float, metres above the table, 0 or NaN off the garment; ``mask`` (H, W)
+    bool (default: height > 0); ``resolution`` m/px (used for the metric outputs in
+    ``stages``); ``rule`` "bumpiness" (thesis) or "steps" (ours, see `pick_place`);
+    ``equalize`` the clustering's histogram equalisation (off by default, see `clustering`);
+    ``clustering`` "watershed" (thesis) or "threshold" (ours, `clustering.threshold_clusters`);
+    ``pick`` "extend" (thesis) or "farthest" (ours, see `pick_place`).
+    An empty mask raises ValueError; a map without a layer step gives ``unfolded=True``."""
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    if pick not in PICKS:
+        raise ValueError(f"pick must be one of {PICKS}, got {pick!r}")
+    if clustering not in CLUSTERINGS:
+        raise ValueError(f"clustering must be one of {CLUSTERINGS}, got {clustering!r}")
+    if resolution <= 0:
+        raise ValueError(f"resolution must be > 0 m/px, got {resolution}")
+    h, m = _check_height(height, mask)
+    m = largest_blob(m)
+    if m.sum() < MIN_GARMENT_PX:
+        raise ValueError(f"the garment mask has {int(m.sum())} pixels; need >= {MIN_GARMENT_PX} (empty or no garment)")
+    if m.all():
+        raise ValueError("the garment mask covers the whole map: no table is visible, so no contour can be found")
+    contour = garment_contour(m)
+    empty = np.zeros(0)
+
+    def done(reason: str, clusters=None, cands=None) -> UnfoldPlan:
+        b = cands.bumpiness[cands.kept] if cands is not None else empty
+        return UnfoldPlan(None, None, None, b, m, contour, clusters, cands, rule, resolution, True, reason)
+
+    cl = cluster_heights(h, m, equalize=equalize) if clustering == "watershed" else threshold_clusters(h, m, layer_step)
+    base = float(np.percentile(h[m], 10))  # the lowest layer (a flap may cover most of the garment)
+    top = float(cl.medians[cl.highest])
+    if top - base < layer_step / 2:
+        return done(f"no layer step: highest region {top * 1e3:.1f} mm vs lowest layer {base * 1e3:.1f} mm", cl)
+    region = cl.labels == cl.highest
+    start = np.array(cl.highest_point, float)
+    cands = candidate_paths(contour, start, cl.clustered, m, region, step, layer_step / 2)
+    k = choose_fold_edge(cands, rule)
+    if k < 0:
+        return done("every candidate path crosses the contour", cl, cands)
+    e0, e1 = contour[k], contour[(k + 1) % len(contour)]
+    pick_px = pick_point(region, e0, e1, cands.midpoints[k], start) if pick == "extend" else farthest_point(region, e0, e1)
+    place = mirror(pick_px[None, :], e0, e1)[0]
+    stages = {
+        "garment_area_m2": float(m.sum() * resolution**2),
+        "highest_region_area_m2": float(region.sum() * resolution**2),
+        "layer_step_m": top - base,
+        "fold_edge_index": k,
+        "drag_m": float(np.linalg.norm(place - pick_px) * resolution),
+    }
+    return UnfoldPlan(
+        (int(pick_px[0]), int(pick_px[1])),
+        (float(place[0]), float(place[1])),
+        ((float(e0[0]), float(e0[1])), (float(e1[0]), float(e1[1]))),
+        cands.bumpiness[cands.kept],
+        m,
+        contour,
+        cl,
+        cands,
+        rule,
+        resolution,
+        stages=stages,
+    )
+
+
+def _attach(plan: UnfoldPlan, hm: HeightMap, **stages) -> UnfoldPlan:
+    plan.heightmap = hm
+    plan.stages.update(stages)
+    return plan
+
+
+def plan_unfold_cloud(
+    points: np.ndarray,
+    resolution: float = 0.005,
+    up: np.ndarray | None = None,
+    seed: int = 0,
+    **options,
+) -> UnfoldPlan:
+    """3D variant: plan from an (N, 3) point cloud (m; any frame, ``up`` away from the table,
+    default +z), e.g. several fused views; ``options`` go to `plan_unfold` (rule, clustering,
+    pick, ...). `UnfoldPlan.pick_place_points` gives the action in the cloud's frame."""
+    seg = segment_cloud(points, resolution=resolution, up=up, seed=seed)
+    plan = plan_unfold(seg.heightmap.height, seg.heightmap.mask, resolution, **options)
+    return _attach(plan, seg.heightmap, segmentation=seg)
+
+
+def plan_unfold_rgbd(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    intrinsics: Intrinsics,
+    resolution: float = 0.005,
+    seed: int = 0,
+    **options,
+) -> UnfoldPlan:
+    """Colour variant: plan from one top-view RGB-D image (``rgb`` (H, W, 3) uint8, ``depth``
+    (H, W) float m, OpenCV camera); the action comes back in the camera frame; ``options`` go
+    to `plan_unfold`."""
+    image_mask, hm = colour_heightmap(rgb, depth, intrinsics, resolution=resolution, seed=seed)
+    if not hm.mask.any():
+        raise ValueError("the colour segmentation found no garment pixel")
+    plan = plan_unfold(hm.height, hm.mask, resolution, **options)
+    return _attach(plan, hm, image_mask=image_mask)

@@ -1,0 +1,72 @@
+"""Garment outlines and meshes, the simulated unfolding scene and the replay harness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evaluation.unfolding import TrialSpec, _pool_map, _run_one, stage_table, trial_specs
+from synth.garments import CATEGORIES, _simple, draw_garment
+from synth.unfolding import SceneConfig, UnfoldWorld
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_outlines_are_simple_polygons_and_meshes_cover_them(category):
+    for seed in range(6):
+        g = draw_garment(category, np.random.default_rng(seed), max_edge=0.05)
+        assert _simple(g.outline) and g.area > 0.1
+        e1 = g.vertices[g.triangles[:, 1]] - g.vertices[g.triangles[:, 0]]
+        e2 = g.vertices[g.triangles[:, 2]] - g.vertices[g.triangles[:, 0]]
+        cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        assert (cross > 0).all()  # counter-clockwise, no degenerate triangle
+        assert 0.5 * cross.sum() == pytest.approx(g.area, rel=1e-6)
+        edges = np.linalg.norm(np.concatenate([e1, e2]), axis=1)
+        assert edges.max() < 0.05 * 1.6
+    with pytest.raises(ValueError, match="category must be one of"):
+        draw_garment("sock", np.random.default_rng(0))
+
+
+def test_hoodie_is_dark_and_unsaturated_others_are_coloured():
+    import cv2
+
+    for c in CATEGORIES:
+        rgb = draw_garment(c, np.random.default_rng(0)).colour
+        s, v = cv2.cvtColor(rgb.reshape(1, 1, 3), cv2.COLOR_RGB2HSV)[0, 0, 1:]
+        if c == "hoodie":
+            assert v <= 70 and s <= 70
+        else:
+            assert s >= 80
+
+
+def test_fold_hides_area_and_layer_map_counts_the_flap_twice():
+    g = draw_garment("skirt", np.random.default_rng(1), max_edge=0.05)
+    with UnfoldWorld(g, SceneConfig()) as w:
+        w.settle(0.3)
+        flat = w.coverage()
+        assert flat == pytest.approx(1.0, abs=0.03)  # the rasterised top view matches the outline's area
+        res = 0.005
+        T = np.array([[res, 0, -0.6], [0, res, -0.6], [0, 0, 1.0]])
+        layers = w.layer_map(T, (240, 240))
+        assert layers.max() == 1 and layers.sum() * res**2 == pytest.approx(g.area, rel=0.05)
+        w.fold(0.0, 0.35)
+        x = w.nodes()
+        assert np.isfinite(x).all() and x[:, 2].min() > -1e-3  # nothing through the table
+        folded = w.coverage()
+        assert 0.6 < folded < 0.9 * flat
+        layers = w.layer_map(T, (240, 240))
+        # area conserved, less what stands up in the crease loop (its triangles project smaller)
+        assert layers.max() >= 2 and 0.88 * g.area < layers.sum() * res**2 <= 1.01 * g.area
+
+
+def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them():
+    spec = TrialSpec("skirt", 0, "colour", "ours", 0, 1)
+    rows = list(_pool_map(_run_one, [(spec, SceneConfig(), False)] * 2, 2))
+    a, b = (dict(r) for r in rows)
+    for r in (a, b):
+        r.pop("seconds")
+    assert a == b
+    assert a["success"]["segmentation"] and a["coverage_folded"] < a["coverage_flat"]
+    tab = stage_table([a], ["skirt"])
+    assert set(tab) == {"segmentation", "clustering", "pick_place", "unfolded"} and tab["segmentation"] == [100.0, 100.0]
+    specs = trial_specs(["skirt", "polo"], 5, ["colour", "3d"], ["thesis", "ours"], 0)
+    assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::4]][:5] == [1, 1, 1, 2, 2]
