@@ -107,7 +107,7 @@ def unfold_overlay(ax, plan, title: str = "", truth_layers: np.ndarray | None = 
     ax.plot(c[:, 1], c[:, 0], "w-", lw=1)
     if plan.clusters is not None:
         ax.contour(plan.clusters.labels == plan.clusters.highest, levels=[0.5], colors="orange", linewidths=1)
-        hp = plan.clusters.highest_point
+        hp = plan.stages.get("path_start_px", plan.clusters.highest_point)
         if plan.candidates is not None:
             for k, m in enumerate(plan.candidates.midpoints):
                 ax.plot([hp[1], m[1]], [hp[0], m[0]], "-", color="c" if plan.candidates.kept[k] else "y", lw=0.6)

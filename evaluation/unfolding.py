@@ -7,7 +7,8 @@ settle, observed (colour variant: one 640 x 480 RGB-D image from above; 3D varia
 bird's-eye view and two circular scans fused into one cloud, voxelised at 2.5 mm as a stand-in
 for the thesis's Kinect Fusion), planned, and the action executed (grasp the top layer at the
 pick, circular path, release); repeated until the plan says "unfolded", the garment is
-unfolded, or three actions.
+unfolded, or three actions (an action whose place point is off the table is refused and ends
+the trial, as a robot's workspace check would).
 
 Each stage is judged on its own (thesis 7.2.3), on the first observation, from simulator
 ground truth (the mesh's triangles rasterised on the plan's own height-map grid):
@@ -19,9 +20,10 @@ ground truth (the mesh's triangles rasterised on the plan's own height-map grid)
   (coverage gain >= 0.5 x (flat coverage - coverage before)); coverage is the top-view area
   over the flat area, relative to the garment's coverage when it lay flat before folding.
 
-Also reported: "unfolded" (coverage >= 95% of flat within three actions) and whether the
-chosen fold edge lies on the last scripted fold line (within 25 degrees and 5 cm), computed
-for both fold-edge rules on the same observation.
+Also reported: "unfolded" (coverage >= 95% of flat within three actions), and, planned on
+the same first observation with each clustering (watershed, threshold) and each fold-edge
+rule (bumpiness, steps): whether the fold edge lies on the last scripted fold line (within
+25 degrees and 5 cm) and whether the highest region lies on the fold.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from pipelines.unfold import UnfoldPlan, plan_unfold, plan_unfold_cloud, plan_unfold_rgbd
+from pipelines.unfold.pick_place import RULES
+from pipelines.unfold.plan import CLUSTERINGS
 from synth.garments import CATEGORIES, draw_garment
 from synth.unfolding import PhysicsFailure, SceneConfig, UnfoldWorld
 
@@ -45,7 +49,7 @@ VARIANTS = ("colour", "3d")
 #: The thesis's planner and ours (both on the same trials): clustering and fold-edge rule.
 METHODS = {
     "thesis": {"clustering": "watershed", "rule": "bumpiness", "pick": "extend"},
-    "ours": {"clustering": "threshold", "rule": "steps", "pick": "farthest"},
+    "ours": {"clustering": "threshold", "rule": "steps", "pick": "farthest", "start": "centre"},
 }
 #: Thesis table 7.3 (5 trials x 6 categories) and 7.4 (20 trials x 5 categories), success (%).
 THESIS_TABLE_7_3 = {
@@ -93,10 +97,11 @@ class TrialResult:
 def trial_specs(categories, trials: int, variants, methods, seed: int) -> list[TrialSpec]:
     """Trials 0..n-1 of each category; trial i has 1 fold when i % 5 < 3 else 2 (the thesis's
     3 single and 2 double folds in every 5). The same (category, index) is the same garment
-    and the same folds for every variant and method."""
+    and the same folds for every variant and method. Ordered by trial index first, so a run
+    stopped part-way has about as many trials of every category."""
     out = []
-    for c in categories:
-        for i in range(trials):
+    for i in range(trials):
+        for c in categories:
             for v in variants:
                 for m in methods:
                     out.append(TrialSpec(c, i, v, m, seed, 1 if i % 5 < 3 else 2))
@@ -180,13 +185,15 @@ def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float 
                     truth = layers > 0
                     res.segmentation_iou = float((plan.mask & truth).sum() / max((plan.mask | truth).sum(), 1))
                     h, m = plan.heightmap.height, plan.heightmap.mask
-                    for name, opts in METHODS.items():  # every method on this same observation
-                        other = plan if name == spec.method else plan_unfold(h, m, plan.resolution, **opts)
-                        res.fold_edge_on_line[name] = _edge_on_line(other, wfm, lines[-1])
+                    for cl in CLUSTERINGS:  # every clustering x fold-edge rule on this same observation
+                        for rule in RULES:
+                            start = "highest" if cl == "watershed" else "centre"
+                            other = plan_unfold(h, m, plan.resolution, clustering=cl, rule=rule, start=start)
+                            res.fold_edge_on_line[f"{cl}+{rule}"] = _edge_on_line(other, wfm, lines[-1])
                         if other.clusters is not None:
                             region = other.clusters.labels == other.clusters.highest
-                            res.highest_on_fold_by_method[name] = float((layers[region] >= 2).mean()) if region.any() else 0.0
-                    res.highest_on_fold = res.highest_on_fold_by_method.get(spec.method, 0.0)
+                            res.highest_on_fold_by_method[cl] = float((layers[region] >= 2).mean()) if region.any() else 0.0
+                    res.highest_on_fold = res.highest_on_fold_by_method.get(METHODS[spec.method]["clustering"], 0.0)
                     if keep_plan:
                         first_plan, first_layers = plan, layers
                 if plan.unfolded:
@@ -195,6 +202,9 @@ def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float 
                 pick, place = plan.pick_place_points()
                 pick_w = (wfi @ np.r_[pick, 1.0])[:3]
                 place_w = (wfi @ np.r_[place, 1.0])[:3]
+                if (np.abs(place_w[:2]) > np.array(scene.table_half_extents) - 0.05).any():
+                    res.plan_reason = f"place point {np.round(place_w[:2], 3).tolist()} m is off the table: action refused"
+                    break
                 t1 = time.perf_counter()
                 w.unfold_action(pick_w, place_w, "circular")
                 res.seconds["act"] = res.seconds.get("act", 0.0) + time.perf_counter() - t1
@@ -326,7 +336,7 @@ def run(cfg) -> Path:
             raise ValueError(f"unfold.methods must be among {tuple(METHODS)}, got {m!r}")
     t73 = trial_specs(cats, u.trials_7_3, list(u.variants), list(u.methods), cfg.seed)
     t74 = trial_specs(cats, u.trials_7_4, ["3d"], list(u.methods), cfg.seed) if u.trials_7_4 else []
-    specs = list({_key(s): s for s in t73 + t74}.values())
+    specs = list({_key(s): s for s in t73 + t74}.values())  # 7.3's 3D trials are 7.4's first ones
     t0 = time.perf_counter()
     rows = run_trials(specs, out, scene, workers=int(u.workers))
     by_key = {_key(TrialSpec(**r["spec"])): r for r in rows}
@@ -350,9 +360,10 @@ def run(cfg) -> Path:
             title = f"{u.trials_7_4} trials x {len(cats)} categories"
             sections.append((f"Table 7.4: 3D variant, {r} method", _html_table(title, tab, thesis, cats)))
     first = [row for row in rows if row["spec"]["method"] == u.methods[0]]  # one row per observation
-    edge = {r: round(100.0 * float(np.mean([row["fold_edge_on_line"].get(r, False) for row in first])), 1) for r in METHODS}
-    on_fold = {r: round(100.0 * float(np.mean([row["highest_on_fold_by_method"].get(r, 0.0) >= 0.5 for row in first])), 1)
-               for r in METHODS}  # fmt: skip
+    combos = [f"{c}+{r}" for c in CLUSTERINGS for r in RULES]
+    edge = {k: round(100.0 * float(np.mean([row["fold_edge_on_line"].get(k, False) for row in first])), 1) for k in combos}
+    on_fold = {c: round(100.0 * float(np.mean([row["highest_on_fold_by_method"].get(c, 0.0) >= 0.5 for row in first])), 1)
+               for c in CLUSTERINGS}  # fmt: skip
     metrics["same_observation"] = {"fold_edge_on_scripted_line_pct": edge, "highest_region_on_fold_pct": on_fold,
                                    "observations": len(first)}  # fmt: skip
     sections.append(("Both methods on the same first observations",

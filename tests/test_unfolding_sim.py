@@ -69,4 +69,5 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
     tab = stage_table([a], ["skirt"])
     assert set(tab) == {"segmentation", "clustering", "pick_place", "unfolded"} and tab["segmentation"] == [100.0, 100.0]
     specs = trial_specs(["skirt", "polo"], 5, ["colour", "3d"], ["thesis", "ours"], 0)
-    assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::4]][:5] == [1, 1, 1, 2, 2]
+    assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::8]] == [1, 1, 1, 2, 2]
+    assert [s.category for s in specs[:8:4]] == ["skirt", "polo"]  # index-major: balanced when stopped early

@@ -18,6 +18,7 @@ from pipelines.unfold.segmentation import HeightMap, colour_heightmap, segment_c
 LAYER_STEP = 0.004
 SAMPLE_STEP = 1.0  # px, l of eq. 4.2 (the authors' code)
 CLUSTERINGS = ("watershed", "threshold")  # thesis, ours (see `clustering`)
+STARTS = ("highest", "centre")
 MIN_GARMENT_PX = 50
 
 
@@ -90,6 +91,7 @@ def plan_unfold(
     equalize: bool = False,
     clustering: str = "watershed",
     pick: str = "extend",
+    start: str = "highest",
 ) -> UnfoldPlan:
     """Plan one unfolding action on a top-view height map.
 
@@ -98,10 +100,15 @@ def plan_unfold(
     ``stages``); ``rule`` "bumpiness" (thesis) or "steps" (ours, see `pick_place`);
     ``equalize`` the clustering's histogram equalisation (off by default, see `clustering`);
     ``clustering`` "watershed" (thesis) or "threshold" (ours, `clustering.threshold_clusters`);
-    ``pick`` "extend" (thesis) or "farthest" (ours, see `pick_place`).
+    ``pick`` "extend" (thesis) or "farthest" (ours, see `pick_place`); ``start`` of the
+    candidate paths: "highest" (thesis: the highest point of the highest region) or "centre"
+    (ours: the region's pixel farthest from its boundary; a sloping flap's highest point sits
+    on its crease, often on the contour itself, where every path looks alike).
     An empty mask raises ValueError; a map without a layer step gives ``unfolded=True``."""
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
     if pick not in PICKS:
         raise ValueError(f"pick must be one of {PICKS}, got {pick!r}")
     if clustering not in CLUSTERINGS:
@@ -127,19 +134,26 @@ def plan_unfold(
     if top - base < layer_step / 2:
         return done(f"no layer step: highest region {top * 1e3:.1f} mm vs lowest layer {base * 1e3:.1f} mm", cl)
     region = cl.labels == cl.highest
-    start = np.array(cl.highest_point, float)
-    cands = candidate_paths(contour, start, cl.clustered, m, region, step, layer_step / 2)
+    if start == "highest":
+        origin = np.array(cl.highest_point, float)
+    else:
+        import cv2
+
+        dist = cv2.distanceTransform(np.pad(region, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+        origin = np.array(np.unravel_index(int(np.argmax(dist)), dist.shape), float)
+    cands = candidate_paths(contour, origin, cl.clustered, m, region, step, layer_step / 2)
     k = choose_fold_edge(cands, rule)
     if k < 0:
         return done("every candidate path crosses the contour", cl, cands)
     e0, e1 = contour[k], contour[(k + 1) % len(contour)]
-    pick_px = pick_point(region, e0, e1, cands.midpoints[k], start) if pick == "extend" else farthest_point(region, e0, e1)
+    pick_px = pick_point(region, e0, e1, cands.midpoints[k], origin) if pick == "extend" else farthest_point(region, e0, e1)
     place = mirror(pick_px[None, :], e0, e1)[0]
     stages = {
         "garment_area_m2": float(m.sum() * resolution**2),
         "highest_region_area_m2": float(region.sum() * resolution**2),
         "layer_step_m": top - base,
         "fold_edge_index": k,
+        "path_start_px": origin.tolist(),
         "drag_m": float(np.linalg.norm(place - pick_px) * resolution),
     }
     return UnfoldPlan(
