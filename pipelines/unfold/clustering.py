@@ -16,7 +16,7 @@ several regions of equal median, which bumpiness tolerates. ``equalize=True`` re
 SPEC order; the unfolding harness reports clustering with both.
 
 Speed (``bench/plan_unfold.py``): TV denoising in float32 (2.7x faster than float64, same
-weight), the gradients as OpenCV morphological gradients with the same disks (max - min over
+weight) and 20 iterations (`TV_ITERATIONS`), the gradients as OpenCV morphological gradients with the same disks (max - min over
 the footprint, equal to `skimage.filters.rank.gradient`, 100x faster) and OpenCV's watershed
 (4x faster than scikit-image's); its watershed-line pixels join the neighbouring region
 with the larger label (a 3x3 dilation of the labels), so every garment pixel has a region.
@@ -35,6 +35,10 @@ import numpy as np
 from scipy import ndimage as ndi
 
 TV_WEIGHT = 0.05
+#: Chambolle iterations. scikit-image's default stopping (eps 2e-4, ~50 iterations here) ends
+#: within 2.3 of 255 levels of the converged solution on bench/plan_unfold.py's map; 20
+#: iterations within 4.0, in 16 ms instead of 35.
+TV_ITERATIONS = 20
 MARKER_DISK = 5
 MARKER_GRADIENT = 10
 FLOOD_DISK = 2
@@ -92,7 +96,7 @@ def cluster_heights(height: np.ndarray, mask: np.ndarray, equalize: bool = False
     lo, hi = float(h[m].min()), float(h[m].max())
     span = hi - lo if hi - lo > 1e-9 else 1.0
     norm = np.where(m, (h - lo) / span, 0.0).astype(np.float32)
-    den = denoise_tv_chambolle(norm, weight=TV_WEIGHT).astype(np.float64)
+    den = denoise_tv_chambolle(norm, weight=TV_WEIGHT, max_num_iter=TV_ITERATIONS).astype(np.float64)
     eq = equalize_hist(den, nbins=256, mask=m) if equalize else den
     img = np.round(np.where(m, eq, 0.0) * 255).astype(np.uint8)
     markers_in = (cv2.morphologyEx(img, cv2.MORPH_GRADIENT, disk(MARKER_DISK).astype(np.uint8)) < MARKER_GRADIENT) & m
@@ -130,11 +134,13 @@ def cluster_heights(height: np.ndarray, mask: np.ndarray, equalize: bool = False
     return Clusters(full_labels, clustered, medians, highest, (int(pr + r0), int(pc + c0)), denoised)
 
 
-def threshold_clusters(height: np.ndarray, mask: np.ndarray, layer_step: float, min_share: float = 0.01) -> Clusters:
+def threshold_clusters(height: np.ndarray, mask: np.ndarray, layer_step: float, min_share: float = 0.05) -> Clusters:
     """Ours (an option): two levels instead of watershed regions. The lowest layer is the
     10th percentile of the garment's heights; pixels more than half a layer above it are
     folded-over cloth; their connected components are the upper regions, the rest one region.
-    The highest region is the largest upper component (at least ``min_share`` of the garment),
+    The highest region is the largest upper component of at least ``min_share`` of the
+    garment's area (5%: smaller ones are crumples a fold does not make; with none the garment
+    is taken as unfolded),
     so a flap that rests on a crease loop, sloping instead of lying flat (as PyBullet's cloth
     does), is still one region; the watershed's markers need flat plateaus. Noise is removed
     with a 5 x 5 median instead of TV (the threshold needs no edge-preserving smoothing)."""

@@ -116,7 +116,7 @@ def plan_unfold(
     if resolution <= 0:
         raise ValueError(f"resolution must be > 0 m/px, got {resolution}")
     h, m = _check_height(height, mask)
-    m = largest_blob(m)
+    m = largest_blob(m)  # garment_contour takes the largest blob of this again: cheap on one blob
     if m.sum() < MIN_GARMENT_PX:
         raise ValueError(f"the garment mask has {int(m.sum())} pixels; need >= {MIN_GARMENT_PX} (empty or no garment)")
     if m.all():
