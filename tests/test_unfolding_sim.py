@@ -71,3 +71,36 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
     specs = trial_specs(["skirt", "polo"], 5, ["colour", "3d"], ["thesis", "ours"], 0)
     assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::8]] == [1, 1, 1, 2, 2]
     assert [s.category for s in specs[:8:4]] == ["skirt", "polo"]  # index-major: balanced when stopped early
+
+
+def _evaluate(tmp_path, *overrides):
+    from conftest import CONFIGS
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=["task=unfold", f"out={tmp_path}", "name=t", "label=test", *overrides])
+    from evaluation import unfolding
+
+    return unfolding.run(cfg)
+
+
+def test_harness_rejects_unknown_categories_variants_and_methods(tmp_path):
+    for bad, match in (("unfold.categories=[sock]", "categories"), ("unfold.variants=[lidar]", "variants"),
+                       ("unfold.methods=[magic]", "methods")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            _evaluate(tmp_path, bad)
+
+
+@pytest.mark.slow
+def test_harness_writes_the_tables_and_overlays_and_resumes(tmp_path):
+    import json
+
+    args = ["unfold.categories=[skirt]", "unfold.trials_7_3=1", "unfold.trials_7_4=0", "unfold.workers=2"]
+    page = _evaluate(tmp_path, *args)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert page.exists() and (tmp_path / "overlays.png").exists()
+    assert set(m["tables"]) == {"7.3/colour/thesis", "7.3/colour/ours", "7.3/3d/thesis", "7.3/3d/ours"}
+    lines = (tmp_path / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 4
+    _evaluate(tmp_path, *args, "unfold.overlays=false")  # everything done: nothing re-run
+    assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines

@@ -1,0 +1,204 @@
+"""Surface descriptors of the ironing perception (thesis 5.2; SPEC section 3): normals by radius
+PCA, WiLD (eq. 5.4) and the RSD baseline (Marton et al. 2010, as PCL's RSDEstimation).
+
+Points are (N, 3) float metres in one frame; normals are unit vectors oriented towards
+``viewpoint`` (the camera, in that frame). No simulator.
+
+WiLD_i = (1/|B_i|) sum_{j in B_i} n_i . n_j = n_i . mean_{j in B_i}(n_j) over the ball B_i of
+radius ``radius`` around point i (the point itself included): a ball filter of the normal
+field, dotted with the point's own normal. ``method="exact"`` sums the neighbours' normals over
+k-d tree ball pairs, in chunks (the reference); ``method="voxel"`` accumulates normals and
+counts on a voxel grid and filters them with a ball kernel by FFT (`scipy.signal.fftconvolve`),
+each point reading its voxel (approximate: neighbourhoods are rounded to voxels). Normals are
+computed the same two ways (exact pairs, or the voxel grid's moments filtered by the
+normal-radius ball). The original C++ started its accumulator at +1 by mistake; not here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pipelines.planes import check_points
+
+METHODS = ("exact", "voxel")
+#: Voxel edge (m) of the approximate method, as a fraction of the WiLD radius.
+VOXEL_FRACTION = 1 / 6
+CHUNK_PAIRS = 20_000_000  # pairs per chunk of the exact method (memory bound)
+
+
+def _check(points, viewpoint, method) -> tuple[np.ndarray, np.ndarray]:
+    pts = check_points(points, min_points=3)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, float)
+    if vp.shape != (3,) or not np.all(np.isfinite(vp)):
+        raise ValueError(f"viewpoint must be a finite (3,) point in metres, got {np.asarray(viewpoint).tolist()}")
+    return pts, vp
+
+
+def _ball_pairs(tree: cKDTree, pts: np.ndarray, radius: float):
+    """Yield (i, j) index arrays of every pair closer than ``radius`` (i, j both ways and i = j
+    included), chunked over i to bound memory."""
+    n = len(pts)
+    per_point = float(np.mean(tree.query_ball_point(pts[:: max(1, n // 200)], radius, return_length=True)))
+    step = max(1, int(CHUNK_PAIRS / max(per_point, 1.0)))
+    for s in range(0, n, step):
+        q = cKDTree(pts[s : s + step])
+        m = q.sparse_distance_matrix(tree, radius, output_type="coo_matrix")
+        yield m.row.astype(np.int64) + s, m.col.astype(np.int64)
+        # sparse_distance_matrix drops zero distances: the point itself and duplicates
+        yield np.arange(s, min(s + step, n)), np.arange(s, min(s + step, n))
+
+
+def _orient(normals: np.ndarray, pts: np.ndarray, viewpoint: np.ndarray) -> np.ndarray:
+    flip = np.einsum("ij,ij->i", normals, viewpoint[None, :] - pts) < 0
+    normals[flip] *= -1
+    return normals
+
+
+def _normals_from_moments(count: np.ndarray, s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
+    """Unit normals (smallest-eigenvalue eigenvectors) of the covariances given by point counts
+    (N,), sums (N, 3) and sums of outer products (N, 3, 3); NaN where fewer than 3 points."""
+    c = np.maximum(count, 1)[:, None, None]
+    mean = s1 / c[:, :, 0]
+    cov = s2 / c - mean[:, :, None] * mean[:, None, :]
+    _, vec = np.linalg.eigh(cov)
+    n = vec[:, :, 0].copy()
+    n[count < 3] = np.nan
+    return n
+
+
+def normals(points: np.ndarray, radius: float = 0.02, viewpoint=None, method: str = "exact") -> np.ndarray:
+    """(N, 3) unit normals by PCA of the points within ``radius`` (m), oriented towards
+    ``viewpoint`` (default the origin, the camera of a camera-frame cloud); NaN rows where a
+    ball holds fewer than 3 points."""
+    pts, vp = _check(points, viewpoint, method)
+    if radius <= 0:
+        raise ValueError(f"radius must be > 0 m, got {radius}")
+    if method == "exact":
+        tree = cKDTree(pts)
+        n = len(pts)
+        count = np.zeros(n)
+        s1 = np.zeros((n, 3))
+        s2 = np.zeros((n, 9))
+        for i, j in _ball_pairs(tree, pts, radius):
+            count += np.bincount(i, minlength=n)
+            p = pts[j]
+            for a in range(3):
+                s1[:, a] += np.bincount(i, weights=p[:, a], minlength=n)
+            outer = (p[:, :, None] * p[:, None, :]).reshape(-1, 9)
+            for a in range(9):
+                s2[:, a] += np.bincount(i, weights=outer[:, a], minlength=n)
+        out = _normals_from_moments(count, s1, s2.reshape(n, 3, 3))
+    else:
+        grid = _VoxelGrid(pts, radius * VOXEL_FRACTION * 1.5)
+        p = pts - grid.origin
+        count = grid.filter(np.ones(len(pts)), radius)
+        s1 = np.stack([grid.filter(p[:, a], radius) for a in range(3)], axis=1)
+        s2 = np.stack([grid.filter(p[:, a] * p[:, b], radius) for a in range(3) for b in range(3)], axis=1)
+        out = _normals_from_moments(np.round(count), s1, s2.reshape(-1, 3, 3))
+    ok = np.isfinite(out).all(axis=1)
+    out[ok] = _orient(out[ok], pts[ok], vp)
+    return out
+
+
+class _VoxelGrid:
+    """Points binned on a regular grid of edge ``voxel`` (m); `filter` sums per-point values
+    over a ball around each point's voxel (FFT convolution) and reads them back per point."""
+
+    def __init__(self, pts: np.ndarray, voxel: float):
+        self.voxel = voxel
+        self.origin = pts.min(axis=0)
+        idx = np.floor((pts - self.origin) / voxel).astype(np.int64)
+        self.idx = idx
+        self.shape = tuple((idx.max(axis=0) + 1).tolist())
+        self.flat = np.ravel_multi_index(idx.T, self.shape)
+
+    def filter(self, values: np.ndarray, radius: float) -> np.ndarray:
+        from scipy.signal import fftconvolve
+
+        g = np.bincount(self.flat, weights=values, minlength=int(np.prod(self.shape))).reshape(self.shape)
+        r = int(np.floor(radius / self.voxel + 0.5))
+        ax = np.arange(-r, r + 1)
+        zz, yy, xx = np.meshgrid(ax, ax, ax, indexing="ij")
+        ball = ((xx**2 + yy**2 + zz**2) * self.voxel**2 <= radius**2).astype(np.float64)
+        out = fftconvolve(g, ball, mode="same")
+        return out.ravel()[self.flat]
+
+
+def wild(points: np.ndarray, radius: float = 0.03, normal_radius: float = 0.02, viewpoint=None, method: str = "exact",
+         point_normals: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(N,) WiLD (eq. 5.4) of an (N, 3) cloud in metres: 1 on a plane, lower where the normals
+    around a point turn (wrinkles, rims). ``point_normals`` (N, 3) skips the normal estimation
+    (radius ``normal_radius``, oriented to ``viewpoint``). NaN where the normal is undefined."""
+    pts, vp = _check(points, viewpoint, method)
+    if radius <= 0 or normal_radius <= 0:
+        raise ValueError(f"radius and normal_radius must be > 0 m, got {radius}, {normal_radius}")
+    nrm = normals(pts, normal_radius, vp, method) if point_normals is None else np.asarray(point_normals, float)
+    if nrm.shape != pts.shape:
+        raise ValueError(f"point_normals must be (N, 3) = {pts.shape}, got {nrm.shape}")
+    ok = np.isfinite(nrm).all(axis=1)
+    n0 = np.where(ok[:, None], nrm, 0.0)
+    if method == "exact":
+        n = len(pts)
+        count = np.zeros(n)
+        s = np.zeros((n, 3))
+        for i, j in _ball_pairs(cKDTree(pts), pts, radius):
+            w = ok[j].astype(float)
+            count += np.bincount(i, weights=w, minlength=n)
+            for a in range(3):
+                s[:, a] += np.bincount(i, weights=n0[j, a], minlength=n)
+    else:
+        grid = _VoxelGrid(pts, radius * VOXEL_FRACTION)
+        count = grid.filter(ok.astype(float), radius)
+        s = np.stack([grid.filter(n0[:, a], radius) for a in range(3)], axis=1)
+    out = np.einsum("ij,ij->i", n0, s) / np.maximum(count, 1e-12)
+    out[~ok] = np.nan
+    return out
+
+
+def rsd(points: np.ndarray, radius: float = 0.03, plane_radius: float = 0.1, normal_radius: float = 0.02, viewpoint=None,
+        nr_subdiv: int = 5, point_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Radius-based Surface Descriptor (Marton et al. 2010) as PCL's ``RSDEstimation``:
+    (r_min, r_max) (N,) each, metres, capped at ``plane_radius``.
+
+    For each point, its neighbours within ``radius`` are binned by distance into
+    ``nr_subdiv`` bins; per bin the smallest and largest angle between the normals (as lines,
+    in [0, pi/2]) is kept (the first bin starts at 0, as the query point is its own first
+    neighbour); radii are the least-squares fits of d = r alpha through the bin centres,
+    capped at ``plane_radius``, corrected by x1.1 (min) and x0.9 (max) as PCL does, and
+    swapped if needed."""
+    pts = check_points(points, min_points=3)
+    if radius <= 0 or plane_radius <= 0 or nr_subdiv < 1:
+        raise ValueError(f"radius, plane_radius must be > 0 m and nr_subdiv >= 1, got {radius}, {plane_radius}, {nr_subdiv}")
+    vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, float)
+    nrm = normals(pts, normal_radius, vp) if point_normals is None else np.asarray(point_normals, float)
+    n = len(pts)
+    amin = np.full((n, nr_subdiv), np.inf)
+    amax = np.full((n, nr_subdiv), -np.inf)
+    amin[:, 0] = amax[:, 0] = 0.0
+    tree = cKDTree(pts)
+    for i, j in _ball_pairs(tree, pts, radius):
+        keep = i != j
+        i, j = i[keep], j[keep]
+        d = np.linalg.norm(pts[i] - pts[j], axis=1)
+        cos = np.clip(np.einsum("ij,ij->i", nrm[i], nrm[j]), -1.0, 1.0)
+        ang = np.arccos(cos)
+        ang = np.where(ang > np.pi / 2, np.pi - ang, ang)
+        b = np.minimum((nr_subdiv * d / radius).astype(np.int64), nr_subdiv - 1)
+        flat = i * nr_subdiv + b
+        np.minimum.at(amin.reshape(-1), flat, ang)
+        np.maximum.at(amax.reshape(-1), flat, ang)
+    used = amax >= 0
+    f = (np.arange(nr_subdiv) + 0.5) * radius / nr_subdiv
+    pmin, pmax = np.where(used, amin, 0.0), np.where(used, amax, 0.0)
+    a1, b1 = (pmin**2).sum(axis=1), (pmin * f).sum(axis=1)
+    a2, b2 = (pmax**2).sum(axis=1), (pmax * f).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rmin = np.where(a1 == 0, plane_radius, np.minimum(b1 / a1, plane_radius)) * 1.1
+        rmax = np.where(a2 == 0, plane_radius, np.minimum(b2 / a2, plane_radius)) * 0.9
+    lo, hi = np.minimum(rmin, rmax), np.maximum(rmin, rmax)
+    bad = ~np.isfinite(nrm).all(axis=1)
+    lo[bad] = hi[bad] = np.nan
+    return lo, hi
