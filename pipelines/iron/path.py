@@ -1,0 +1,138 @@
+"""From WiLD values to an ironing path (thesis 5.3; SPEC section 3).
+
+Points are (N, 3) metres in the board frame (z along the board normal, away from it). Steps:
+the wrinkle mask (eq. 5.5: WiLD min-max normalised, soft wrinkles inside (low, high)); a top
+view at ``resolution`` m/px with z-buffering (each cell shows its highest point); a closing
+whose erosion (11 px) is larger than its dilation (3 px), so thin curved rims vanish; the
+largest blob; its Zhang-Suen skeleton (scikit-image); the skeleton as a graph (8-connected
+pixels); the path between two leaves, from the leaf farthest from the garment's contour to the
+nearest (ironing from the interior towards the rim, so trapped air leaves: the thesis's stated
+intent and the authors' code, not its bullet list); waypoints back in 3D.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+BAND = (0.4, 0.95)
+RESOLUTION = 0.005
+DILATE, ERODE = 3, 11
+
+
+def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND) -> np.ndarray:
+    """(N,) bool: eq. 5.5 on WiLD values (NaN never flagged), after min-max normalisation."""
+    v = np.asarray(values, float)
+    ok = np.isfinite(v)
+    if not ok.any():
+        return np.zeros(len(v), bool)
+    lo, hi = float(v[ok].min()), float(v[ok].max())
+    norm = (v - lo) / (hi - lo) if hi > lo else np.ones_like(v)
+    return ok & (norm > band[0]) & (norm < band[1])
+
+
+def wrinkleness(mask: np.ndarray) -> float:
+    """Eq. 7.7: flagged points over garment points."""
+    m = np.asarray(mask, bool)
+    return float(m.mean()) if len(m) else 0.0
+
+
+@dataclass
+class TopView:
+    """``index`` (H, W) int: the highest point of each cell (-1 empty); ``origin`` (2,) m of
+    cell (0, 0)'s corner in board x, y; pixel (row, col) covers y, x."""
+
+    index: np.ndarray
+    origin: np.ndarray
+    resolution: float
+
+    def image(self, flags: np.ndarray) -> np.ndarray:
+        """(H, W) bool: the flag of each cell's highest point."""
+        return np.where(self.index >= 0, np.asarray(flags, bool)[np.maximum(self.index, 0)], False)
+
+
+def top_view(points: np.ndarray, resolution: float = RESOLUTION) -> TopView:
+    xy = points[:, :2]
+    origin = xy.min(axis=0)
+    cr = np.floor((xy - origin) / resolution).astype(np.int64)
+    w, h = (cr.max(axis=0) + 1).tolist()
+    flat = cr[:, 1] * w + cr[:, 0]
+    order = np.lexsort((points[:, 2], flat))  # by cell, then height: the last of a cell is its top
+    last = np.r_[flat[order][1:] != flat[order][:-1], True]
+    index = np.full(h * w, -1, np.int64)
+    index[flat[order][last]] = order[last]
+    return TopView(index.reshape(h, w), origin, resolution)
+
+
+def clean_mask(img: np.ndarray, dilate: int = DILATE, erode: int = ERODE) -> np.ndarray:
+    """Dilate by ``dilate`` then erode by ``erode`` (square kernels): gaps close, and strokes
+    thinner than about erode - dilate px disappear."""
+    m = cv2.dilate(img.astype(np.uint8), np.ones((dilate, dilate), np.uint8))
+    return cv2.erode(m, np.ones((erode, erode), np.uint8)).astype(bool)
+
+
+def skeleton_path(blob: np.ndarray, garment: np.ndarray) -> np.ndarray:
+    """(K, 2) (row, col) pixels of the skeleton path of ``blob``, from the leaf farthest from
+    the ``garment`` mask's contour to the nearest leaf; empty when the blob has no skeleton."""
+    from skimage.morphology import skeletonize
+
+    sk = skeletonize(blob, method="zhang")
+    rc = np.argwhere(sk)
+    if len(rc) == 0:
+        return np.zeros((0, 2), np.int64)
+    if len(rc) == 1:
+        return rc
+    ident = -np.ones(sk.shape, np.int64)
+    ident[rc[:, 0], rc[:, 1]] = np.arange(len(rc))
+    rows, cols, wts = [], [], []
+    H, W = sk.shape
+    for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        r2, c2 = rc[:, 0] + dr, rc[:, 1] + dc
+        ok = (r2 >= 0) & (r2 < H) & (c2 >= 0) & (c2 < W)
+        j = np.full(len(rc), -1)
+        j[ok] = ident[r2[ok], c2[ok]]
+        k = j >= 0
+        rows.append(np.flatnonzero(k))
+        cols.append(j[k])
+        wts.append(np.full(int(k.sum()), np.hypot(dr, dc)))
+    i, j, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+    g = coo_matrix((w, (i, j)), shape=(len(rc), len(rc))).tocsr()
+    g = g + g.T
+    degree = np.diff(g.indptr)
+    leaves = np.flatnonzero(degree == 1)
+    if len(leaves) < 2:
+        leaves = np.array([0, len(rc) - 1])
+    inside = cv2.distanceTransform(np.pad(garment, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    depth = inside[rc[leaves, 0], rc[leaves, 1]]
+    start, end = leaves[int(np.argmax(depth))], leaves[int(np.argmin(depth))]
+    if start == end:
+        return rc[[start]]
+    _, pred = dijkstra(g, indices=start, return_predecessors=True)
+    path = [end]
+    while path[-1] != start and pred[path[-1]] >= 0:
+        path.append(pred[path[-1]])
+    if path[-1] != start:  # end not connected to start: the path is the start's component only
+        return rc[[start]]
+    return rc[np.array(path[::-1])]
+
+
+def waypoints_3d(path_px: np.ndarray, view: TopView, points: np.ndarray, every: int = 4) -> np.ndarray:
+    """(M, 3) points (m) along the pixel path, every ``every`` px plus the end: each cell's
+    highest point, or the nearest filled cell's when the cell is empty."""
+    if len(path_px) == 0:
+        return np.zeros((0, 3))
+    sel = np.r_[np.arange(0, len(path_px), every), len(path_px) - 1]
+    sel = np.unique(sel)
+    filled = np.argwhere(view.index >= 0)
+    out = []
+    for r, c in path_px[sel]:
+        k = view.index[r, c]
+        if k < 0:
+            rr, cc = filled[int(np.argmin(np.abs(filled - [r, c]).sum(axis=1)))]
+            k = view.index[rr, cc]
+        out.append(points[k])
+    return np.asarray(out)
