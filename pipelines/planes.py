@@ -126,3 +126,16 @@ def plane_frame(plane: Plane, x_hint: np.ndarray | None = None) -> np.ndarray:
     T[:3, 0], T[:3, 1], T[:3, 2] = x, np.cross(n, x), n
     T[:3, 3] = -plane.offset * n
     return T
+
+
+def largest_cluster(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, int]:
+    """(N,) bool of the largest Euclidean cluster (``tolerance`` m) and its size in points.
+    The clustering runs on a voxel subsample three times finer than the tolerance (a dense
+    cloud has thousands of points within 1.5 cm of each other); each point takes its voxel's
+    cluster and clusters are sized by their points."""
+    pts = check_points(points, min_points=1)
+    first, inverse = voxel_indices(pts, tolerance / 3)
+    labels = euclidean_clusters(pts[first], tolerance)
+    sizes = np.bincount(labels[inverse], minlength=int(labels.max()) + 1)
+    best = int(np.argmax(sizes))
+    return labels[inverse] == best, int(sizes[best])

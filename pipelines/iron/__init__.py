@@ -1,10 +1,11 @@
-"""Ironing perception and control (thesis chapter 5). So far: surface descriptors
-(`descriptors`: normals, WiLD, RSD), the path stage (`path`: wrinkle mask, top view, cleaning,
-skeleton path, waypoints) and the force controller (`controller`). The board/garment
-segmentation, `plan_ironing` and the simulated scene are to come (issue 6)."""
+"""Ironing perception and control (thesis chapter 5): `segmentation` (RANSAC planes, k-means,
+Euclidean clustering), `descriptors` (normals, WiLD, RSD), `path` (wrinkle mask, top view,
+cleaning, skeleton path, waypoints), `plan` (`plan_ironing`), `controller` (eq. 5.6). The
+simulated ironing scene and its harness are to come (issue 6)."""
 
 from pipelines.iron.controller import ControllerConfig, IroningController
 from pipelines.iron.descriptors import normals, rsd, wild
 from pipelines.iron.path import wrinkle_mask, wrinkleness
+from pipelines.iron.plan import IroningPlan, plan_ironing
 
-__all__ = ["ControllerConfig", "IroningController", "normals", "rsd", "wild", "wrinkle_mask", "wrinkleness"]
+__all__ = ["ControllerConfig", "IroningController", "IroningPlan", "normals", "plan_ironing", "rsd", "wild", "wrinkle_mask", "wrinkleness"]

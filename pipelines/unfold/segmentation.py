@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from pipelines.geometry import Intrinsics, backproject
-from pipelines.planes import Plane, check_points, euclidean_clusters, fit_plane, plane_frame, voxel_indices
+from pipelines.planes import Plane, check_points, fit_plane, largest_cluster, plane_frame, voxel_indices
 
 #: 3D variant (SPEC section 2, the authors' code).
 RANSAC_VOXEL = 0.01
@@ -169,16 +169,11 @@ def segment_cloud(
     above = np.flatnonzero(d > max(RANSAC_THRESHOLD, TABLE_CUT))
     if len(above) < CLUSTER_MIN_POINTS:
         raise ValueError(f"no garment above the table plane: {len(above)} points above it, need >= {CLUSTER_MIN_POINTS}")
-    # cluster a 5 mm voxel subsample (3x finer than the tolerance) and give each point its voxel's label
-    first, inverse = voxel_indices(pts[above], CLUSTER_TOLERANCE / 3)
-    weights = np.bincount(inverse, minlength=len(first))
-    labels_v = euclidean_clusters(pts[above][first], CLUSTER_TOLERANCE, min_size=1)
-    sizes = np.bincount(labels_v, weights=weights)
-    best = int(np.argmax(sizes))
-    if sizes[best] < CLUSTER_MIN_POINTS:
-        raise ValueError(f"no garment cluster of >= {CLUSTER_MIN_POINTS} points; the largest has {int(sizes[best])}")
+    inside, size = largest_cluster(pts[above], CLUSTER_TOLERANCE)
+    if size < CLUSTER_MIN_POINTS:
+        raise ValueError(f"no garment cluster of >= {CLUSTER_MIN_POINTS} points; the largest has {size}")
     garment = np.zeros(len(pts), bool)
-    garment[above[labels_v[inverse] == best]] = True
+    garment[above[inside]] = True
     input_from_table = plane_frame(plane, x_hint)
     hm = height_map(_to_table(pts[garment], input_from_table), resolution, input_from_table)
     return CloudSegmentation(plane, table, garment, fill_holes(hm))

@@ -1,0 +1,71 @@
+"""`plan_ironing(points, colors=None)`: the ironing perception chain (thesis chapter 5) from a
+scanned cloud to the waypoints the controller follows."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipelines.iron.descriptors import wild
+from pipelines.iron.path import BAND, RESOLUTION, clean_mask, skeleton_path, top_view, waypoints_3d, wrinkle_mask, wrinkleness
+from pipelines.iron.segmentation import BoardSegmentation, segment_board
+from pipelines.planes import check_points, plane_frame
+from pipelines.unfold.contour import largest_blob
+
+
+@dataclass
+class IroningPlan:
+    """``waypoints`` (M, 3) m in the input frame, from the interior to the rim (empty when no
+    wrinkle is found); ``wrinkle_mask`` (N,) bool over the input points (False off the
+    garment); ``wrinkleness`` (eq. 7.7, flagged / garment points); ``wild`` (N,) (NaN off the
+    garment); the stages in ``segmentation`` and ``stages``."""
+
+    waypoints: np.ndarray
+    wrinkle_mask: np.ndarray
+    wrinkleness: float
+    wild: np.ndarray
+    segmentation: BoardSegmentation
+    stages: dict = field(default_factory=dict)
+
+
+def plan_ironing(
+    points: np.ndarray,
+    colors: np.ndarray | None = None,
+    up: np.ndarray | None = None,
+    viewpoint: np.ndarray | None = None,
+    radius: float = 0.03,
+    normal_radius: float = 0.02,
+    band: tuple[float, float] = BAND,
+    method: str = "voxel",
+    resolution: float = RESOLUTION,
+    seed: int = 0,
+) -> IroningPlan:
+    """Segment the garment on the board, WiLD (``method`` "voxel" or "exact"), the wrinkle band,
+    the path. ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
+    ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the garment)."""
+    pts = check_points(points, min_points=50)
+    seg = segment_board(pts, colors, up=up, seed=seed)
+    g = np.flatnonzero(seg.garment)
+    gp = pts[g]
+    input_from_board = plane_frame(seg.board)
+    R, t = input_from_board[:3, :3], input_from_board[:3, 3]
+    local = (gp - t) @ R  # board frame: z along the board normal
+    vp = None if viewpoint is None else (np.asarray(viewpoint, float) - t) @ R
+    if vp is None:
+        vp = np.r_[local[:, :2].mean(axis=0), local[:, 2].max() + 1.0]
+    w = wild(local, radius=radius, normal_radius=normal_radius, viewpoint=vp, method=method)
+    flags = wrinkle_mask(w, band)
+    view = top_view(local, resolution)
+    garment_img = view.index >= 0
+    img = view.image(flags)
+    blob = largest_blob(clean_mask(img))
+    path = skeleton_path(blob, largest_blob(garment_img)) if blob.any() else np.zeros((0, 2), np.int64)
+    wp_local = waypoints_3d(path, view, local)
+    waypoints = wp_local @ R.T + t if len(wp_local) else np.zeros((0, 3))
+    full_mask = np.zeros(len(pts), bool)
+    full_mask[g] = flags
+    full_wild = np.full(len(pts), np.nan)
+    full_wild[g] = w
+    stages = {"garment_points": int(len(g)), "path_px": path, "blob_px": int(blob.sum()), "input_from_board": input_from_board}
+    return IroningPlan(waypoints, full_mask, wrinkleness(flags), full_wild, seg, stages)

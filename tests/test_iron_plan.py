@@ -1,0 +1,56 @@
+"""plan_ironing on a synthetic scene: floor, board, a garment with one soft wrinkle."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipelines.iron.plan import plan_ironing
+
+
+def scene(seed: int = 0, step: float = 0.004):
+    rng = np.random.default_rng(seed)
+    g = np.arange(-1.0, 1.0, 0.02)
+    fx, fy = np.meshgrid(g, g)
+    floor = np.c_[fx.ravel(), fy.ravel(), np.zeros(fx.size)]
+    bx, by = np.meshgrid(np.arange(-0.6, 0.6, step), np.arange(-0.2, 0.2, step))
+    board = np.c_[bx.ravel(), by.ravel(), np.full(bx.size, 0.9)]
+    inside = (np.abs(board[:, 0]) < 0.3) & (np.abs(board[:, 1]) < 0.15)
+    board_only = board[~inside]
+    garment = board[inside].copy()
+    x = garment[:, 0]
+    garment[:, 2] = 0.9 + 0.004 + 0.015 * np.exp(-((garment[:, 1] / 0.04) ** 2)) * (x > -0.2)  # a soft ridge along x
+    pts = np.vstack([floor, board_only, garment])
+    pts += rng.normal(0, 0.0003, pts.shape)
+    grey, cover, blue = np.full((len(floor), 3), 90), np.full((len(board_only), 3), [200, 200, 205]), np.full((len(garment), 3), [40, 90, 180])
+    cols = np.vstack([grey, cover, blue])
+    truth = np.r_[np.zeros(len(floor) + len(board_only), bool), (np.abs(garment[:, 1]) < 0.08) & (x > -0.2)]
+    garment_truth = np.r_[np.zeros(len(floor) + len(board_only), bool), np.ones(len(garment), bool)]
+    return pts, cols.astype(np.uint8), truth, garment_truth
+
+
+@pytest.mark.parametrize("with_colours", [True, False])
+def test_plan_finds_the_garment_the_wrinkle_and_a_path_along_it(with_colours):
+    pts, cols, truth, garment = scene()
+    p = plan_ironing(pts, cols if with_colours else None)
+    seg = p.segmentation
+    iou = (seg.garment & garment).sum() / (seg.garment | garment).sum()
+    assert iou > 0.95
+    assert abs(seg.board.offset + 0.9) < 0.005 and seg.ground is not None
+    jsi = (p.wrinkle_mask & truth).sum() / (p.wrinkle_mask | truth).sum()
+    assert jsi > 0.2  # the thesis band flags the ridge's flanks more than its crest (issue 6: calibrate)
+    assert len(p.waypoints) >= 5
+    assert np.abs(p.waypoints[:, 1]).max() < 0.05  # along the ridge
+    assert np.linalg.norm(np.diff(p.waypoints[:, :2], axis=0), axis=1).max() < 0.05  # a connected path
+    assert 0 < p.wrinkleness < 0.5
+
+
+def test_bad_scenes_raise():
+    pts, cols, _, _ = scene()
+    with pytest.raises(ValueError, match="colors must be"):
+        plan_ironing(pts, cols[:10])
+    wall = np.c_[np.zeros(5000), np.random.default_rng(0).uniform(-1, 1, (5000, 2))]
+    with pytest.raises(ValueError, match="no horizontal plane"):
+        plan_ironing(wall)
+    with pytest.raises(ValueError, match="NaN"):
+        plan_ironing(np.full((100, 3), np.nan))
