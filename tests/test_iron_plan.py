@@ -22,7 +22,9 @@ def scene(seed: int = 0, step: float = 0.004):
     garment[:, 2] = 0.9 + 0.004 + 0.015 * np.exp(-((garment[:, 1] / 0.04) ** 2)) * (x > -0.2)  # a soft ridge along x
     pts = np.vstack([floor, board_only, garment])
     pts += rng.normal(0, 0.0003, pts.shape)
-    grey, cover, blue = np.full((len(floor), 3), 90), np.full((len(board_only), 3), [200, 200, 205]), np.full((len(garment), 3), [40, 90, 180])
+    grey = np.full((len(floor), 3), 90)
+    cover = np.full((len(board_only), 3), [200, 200, 205])
+    blue = np.full((len(garment), 3), [40, 90, 180])
     cols = np.vstack([grey, cover, blue])
     truth = np.r_[np.zeros(len(floor) + len(board_only), bool), (np.abs(garment[:, 1]) < 0.08) & (x > -0.2)]
     garment_truth = np.r_[np.zeros(len(floor) + len(board_only), bool), np.ones(len(garment), bool)]
