@@ -9,7 +9,9 @@ radius ``radius`` around point i (the point itself included): a ball filter of t
 field, dotted with the point's own normal. ``method="exact"`` sums the neighbours' normals over
 k-d tree ball pairs, in chunks (the reference); ``method="voxel"`` accumulates normals and
 counts on a voxel grid and filters them with a ball kernel by FFT (`scipy.signal.fftconvolve`),
-each point reading its voxel (approximate: neighbourhoods are rounded to voxels). Normals are
+each point reading the result trilinearly at its position (approximate: neighbourhoods are
+rounded to voxels; its thesis-band wrinkle mask agrees with the exact one at JSI 0.999 on
+`bench/wild.py`'s cloud). Normals are
 computed the same two ways (exact pairs, or the voxel grid's moments filtered by the
 normal-radius ball). The original C++ started its accumulator at +1 by mistake; not here.
 """
@@ -94,9 +96,11 @@ def normals(points: np.ndarray, radius: float = 0.02, viewpoint=None, method: st
     else:
         grid = _VoxelGrid(pts, radius * VOXEL_FRACTION * 1.5)
         p = pts - grid.origin
-        count = grid.filter(np.ones(len(pts)), radius)
-        s1 = np.stack([grid.filter(p[:, a], radius) for a in range(3)], axis=1)
-        s2 = np.stack([grid.filter(p[:, a] * p[:, b], radius) for a in range(3) for b in range(3)], axis=1)
+        # moments read at the point's voxel: trilinear mixing of neighbouring voxels' moments
+        # turned 30% of a tilted plane's edge normals into the plane (measured)
+        count = grid.filter(np.ones(len(pts)), radius, interpolate=False)
+        s1 = np.stack([grid.filter(p[:, a], radius, interpolate=False) for a in range(3)], axis=1)
+        s2 = np.stack([grid.filter(p[:, a] * p[:, b], radius, interpolate=False) for a in range(3) for b in range(3)], axis=1)
         out = _normals_from_moments(np.round(count), s1, s2.reshape(-1, 3, 3))
     ok = np.isfinite(out).all(axis=1)
     out[ok] = _orient(out[ok], pts[ok], vp)
@@ -105,17 +109,19 @@ def normals(points: np.ndarray, radius: float = 0.02, viewpoint=None, method: st
 
 class _VoxelGrid:
     """Points binned on a regular grid of edge ``voxel`` (m); `filter` sums per-point values
-    over a ball around each point's voxel (FFT convolution) and reads them back per point."""
+    over a ball around every voxel (FFT convolution) and reads them back at each point's
+    position by trilinear interpolation."""
 
     def __init__(self, pts: np.ndarray, voxel: float):
         self.voxel = voxel
         self.origin = pts.min(axis=0)
+        self.coords = (pts - self.origin) / voxel - 0.5  # continuous grid coordinates of the points
         idx = np.floor((pts - self.origin) / voxel).astype(np.int64)
         self.idx = idx
         self.shape = tuple((idx.max(axis=0) + 1).tolist())
         self.flat = np.ravel_multi_index(idx.T, self.shape)
 
-    def filter(self, values: np.ndarray, radius: float) -> np.ndarray:
+    def filter(self, values: np.ndarray, radius: float, interpolate: bool = True) -> np.ndarray:
         from scipy.signal import fftconvolve
 
         g = np.bincount(self.flat, weights=values, minlength=int(np.prod(self.shape))).reshape(self.shape)
@@ -123,8 +129,13 @@ class _VoxelGrid:
         ax = np.arange(-r, r + 1)
         zz, yy, xx = np.meshgrid(ax, ax, ax, indexing="ij")
         ball = ((xx**2 + yy**2 + zz**2) * self.voxel**2 <= radius**2).astype(np.float64)
+        from scipy.ndimage import map_coordinates
+
         out = fftconvolve(g, ball, mode="same")
-        return out.ravel()[self.flat]
+        if not interpolate:
+            return out.ravel()[self.flat]
+        # trilinear read at each point's own position (a voxel's value belongs to its centre)
+        return map_coordinates(out, self.coords.T, order=1, mode="nearest")
 
 
 def wild(points: np.ndarray, radius: float = 0.03, normal_radius: float = 0.02, viewpoint=None, method: str = "exact",
