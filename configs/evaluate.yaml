@@ -10,7 +10,7 @@ out: null             # default: reports/${name}
 data_file: data/hanging.h5
 classifier: runs/hangnet_classification/checkpoints/best.ckpt
 trajectory: null
-regression: {}
+regression: null      # {STEP: CKPT, ...} per-step regression models
 subset: 200           # the table 7.2 subset of the test split
 seed: 0
 label: null          # default per task
