@@ -54,7 +54,7 @@ def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
         torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}, "hyper_parameters": {"head": head}}, ckpts[head])
     out = tmp_path / "report"
     cmd = [sys.executable, "evaluate.py", f"data_file={tiny_train_data}", f"classifier={ckpts['classification']}",
-           f"trajectory={ckpts['trajectory']}", f"+regression={{25: {ckpts['regression']}}}", f"out={out}",
+           f"trajectory={ckpts['trajectory']}", f"regression={{25: {ckpts['regression']}}}", f"out={out}",
            "release.episodes=1", "release.candidates=2",
            "seed=0", "label=test"]  # fmt: skip
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
