@@ -32,4 +32,5 @@ unfold:
   methods: [thesis, ours]   # watershed + bumpiness; threshold clustering + steps rule (evaluation/unfolding.py)
   workers: 2
   overlays: true
+  run_missing: true    # false: report only the trials already in trials.jsonl (a partial run)
   scene: {}            # synth.unfolding.SceneConfig overrides, e.g. {max_edge: 0.04}

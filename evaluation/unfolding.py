@@ -247,9 +247,11 @@ def _pool_map(fn, items: list, workers: int):
         yield from pool.imap_unordered(fn, items)
 
 
-def run_trials(specs: list[TrialSpec], out: Path, scene: SceneConfig, workers: int = 1) -> list[dict]:
+def run_trials(specs: list[TrialSpec], out: Path, scene: SceneConfig, workers: int = 1, run_missing: bool = True) -> list[dict]:
     """Run (or resume) trials; each finished trial is appended to ``out/trials.jsonl`` as one
-    line, so a killed run continues where it stopped and ends with the same results."""
+    line, so a killed run continues where it stopped and ends with the same results. With
+    ``run_missing`` False nothing runs: the trials already done are returned (a report of a
+    partial run)."""
     path = out / "trials.jsonl"
     done: dict[str, dict] = {}
     if path.exists():
@@ -261,6 +263,8 @@ def run_trials(specs: list[TrialSpec], out: Path, scene: SceneConfig, workers: i
             done[_key(TrialSpec(**row["spec"]))] = row
     todo = [s for s in specs if _key(s) not in done]
     log.info("unfolding trials: %d to run, %d already done", len(todo), len(specs) - len(todo))
+    if not run_missing:
+        return [done[_key(s)] for s in specs if _key(s) in done]
     with path.open("a") as fh:
         for row in _pool_map(_run_one, [(s, scene, False) for s in todo], workers):
             fh.write(json.dumps(row) + "\n")
@@ -271,8 +275,10 @@ def run_trials(specs: list[TrialSpec], out: Path, scene: SceneConfig, workers: i
 
 
 def stage_table(rows: list[dict], categories) -> dict[str, list[float | None]]:
-    """Success (%) per stage and category, plus "all", over the given trial rows."""
-    table = {}
+    """Success (%) per stage and category, plus "all", over the given trial rows; "trials"
+    counts them."""
+    cols = list(categories) + ["all"]
+    table: dict[str, list] = {"trials": [sum(1 for r in rows if c == "all" or r["spec"]["category"] == c) for c in cols]}
     for st in STAGES + ("unfolded",):
         vals = []
         for c in list(categories) + ["all"]:
@@ -288,10 +294,10 @@ def _html_table(title: str, ours: dict, thesis: dict | None, categories) -> str:
     body = []
     for st, vals in ours.items():
         cells = "".join(f"<td>{'' if v is None else v}</td>" for v in vals)
-        body.append(f"<tr><td>{st} (ours)</td>{cells}</tr>")
+        body.append(f"<tr><td>{st} (this replay)</td>{cells}</tr>")
         if thesis and st in thesis:
             tc = "".join(f"<td>{'' if v is None else v}</td>" for v in thesis[st])
-            body.append(f"<tr><td><i>{st} (thesis)</i></td>{tc}</tr>")
+            body.append(f"<tr><td><i>{st} (thesis, real robot)</i></td>{tc}</tr>")
     return f"<h3>{html.escape(title)}</h3><table border=1 cellpadding=4>{head}{''.join(body)}</table>"
 
 
@@ -338,8 +344,10 @@ def run(cfg) -> Path:
     t74 = trial_specs(cats, u.trials_7_4, ["3d"], list(u.methods), cfg.seed) if u.trials_7_4 else []
     specs = list({_key(s): s for s in t73 + t74}.values())  # 7.3's 3D trials are 7.4's first ones
     t0 = time.perf_counter()
-    rows = run_trials(specs, out, scene, workers=int(u.workers))
+    rows = run_trials(specs, out, scene, workers=int(u.workers), run_missing=bool(u.get("run_missing", True)))
     by_key = {_key(TrialSpec(**r["spec"])): r for r in rows}
+    t73 = [s for s in t73 if _key(s) in by_key]  # all of them unless run_missing=false
+    t74 = [s for s in t74 if _key(s) in by_key]
     metrics: dict = {"label": cfg.label, "scene": asdict(scene), "criteria": __doc__.split("Each stage")[1].strip(),
                      "thesis": {"table_7_3": THESIS_TABLE_7_3, "table_7_4": THESIS_TABLE_7_4}, "tables": {}}  # fmt: skip
     sections = [("Setup", f"<pre>{html.escape(__doc__)}</pre><p>{len(rows)} trials, {time.perf_counter() - t0:.0f} s</p>")]
@@ -349,7 +357,7 @@ def run(cfg) -> Path:
             tab = stage_table(sel, cats)
             metrics["tables"][f"7.3/{v}/{r}"] = tab
             thesis = THESIS_TABLE_7_3[v] if r == "thesis" else None
-            title = f"{u.trials_7_3} trials x {len(cats)} categories"
+            title = f"{len(sel)} trials over {len(cats)} categories (planned {u.trials_7_3} per category)"
             sections.append((f"Table 7.3: {v} variant, {r} method", _html_table(title, tab, thesis, cats)))
     if t74:
         for r in u.methods:
@@ -357,7 +365,7 @@ def run(cfg) -> Path:
             tab = stage_table(sel, cats)
             metrics["tables"][f"7.4/3d/{r}"] = tab
             thesis = THESIS_TABLE_7_4 if r == "thesis" else None
-            title = f"{u.trials_7_4} trials x {len(cats)} categories"
+            title = f"{len(sel)} trials over {len(cats)} categories (planned {u.trials_7_4} per category)"
             sections.append((f"Table 7.4: 3D variant, {r} method", _html_table(title, tab, thesis, cats)))
     first = [row for row in rows if row["spec"]["method"] == u.methods[0]]  # one row per observation
     combos = [f"{c}+{r}" for c in CLUSTERINGS for r in RULES]
