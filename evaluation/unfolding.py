@@ -301,6 +301,17 @@ def _html_table(title: str, ours: dict, thesis: dict | None, categories) -> str:
     return f"<h3>{html.escape(title)}</h3><table border=1 cellpadding=4>{head}{''.join(body)}</table>"
 
 
+def markdown_table(title: str, ours: dict, thesis: dict | None, categories) -> str:
+    """The same table as `_html_table`, in Markdown (for the README)."""
+    cols = list(categories) + ["all"]
+    lines = [f"**{title}**", "", "| stage | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for st, vals in ours.items():
+        lines.append(f"| {st} | " + " | ".join("" if v is None else f"{v:g}" for v in vals) + " |")
+        if thesis and st in thesis:
+            lines.append(f"| *{st}, thesis* | " + " | ".join("" if v is None else f"{v:g}" for v in thesis[st]) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def overlays(specs: list[TrialSpec], scene: SceneConfig, path: Path, workers: int = 1) -> None:
     """Figure 7.8: the first plan of one trial per category (each method), over the height map."""
     from evaluation.report import _plt, unfold_overlay
@@ -351,6 +362,7 @@ def run(cfg) -> Path:
     metrics: dict = {"label": cfg.label, "scene": asdict(scene), "criteria": __doc__.split("Each stage")[1].strip(),
                      "thesis": {"table_7_3": THESIS_TABLE_7_3, "table_7_4": THESIS_TABLE_7_4}, "tables": {}}  # fmt: skip
     sections = [("Setup", f"<pre>{html.escape(__doc__)}</pre><p>{len(rows)} trials, {time.perf_counter() - t0:.0f} s</p>")]
+    md: list[str] = []
     for v in u.variants:
         for r in u.methods:
             sel = [by_key[_key(s)] for s in t73 if s.variant == v and s.method == r]
@@ -359,6 +371,7 @@ def run(cfg) -> Path:
             thesis = THESIS_TABLE_7_3[v] if r == "thesis" else None
             title = f"{len(sel)} trials over {len(cats)} categories (planned {u.trials_7_3} per category)"
             sections.append((f"Table 7.3: {v} variant, {r} method", _html_table(title, tab, thesis, cats)))
+            md.append(markdown_table(f"Table 7.3, {v} variant, {r} method: {title}", tab, thesis, cats))
     if t74:
         for r in u.methods:
             sel = [by_key[_key(s)] for s in t74 if s.method == r]
@@ -366,6 +379,7 @@ def run(cfg) -> Path:
             metrics["tables"][f"7.4/3d/{r}"] = tab
             thesis = THESIS_TABLE_7_4 if r == "thesis" else None
             title = f"{len(sel)} trials over {len(cats)} categories (planned {u.trials_7_4} per category)"
+            md.append(markdown_table(f"Table 7.4, 3D variant, {r} method: {title}", tab, thesis, cats))
             sections.append((f"Table 7.4: 3D variant, {r} method", _html_table(title, tab, thesis, cats)))
     first = [row for row in rows if row["spec"]["method"] == u.methods[0]]  # one row per observation
     combos = [f"{c}+{r}" for c in CLUSTERINGS for r in RULES]
@@ -387,6 +401,9 @@ def run(cfg) -> Path:
         ov = [TrialSpec(c, 0, "3d", m, cfg.seed, 1) for c in cats for m in u.methods]
         overlays(ov, scene, out / "overlays.png", workers=int(u.workers))
         sections.append(("Figure 7.8: height map, contour, candidate paths, pick and place", "<p><img src='overlays.png'></p>"))
+    md.append(f"Same first observations ({len(first)}): fold edge on the scripted fold line {edge}; "
+              f"highest region on the fold {on_fold}.\n")  # fmt: skip
+    (out / "tables.md").write_text("\n".join(md))
     report.write_metrics(out, metrics)
     page = report.write_html(out, f"laundrylab: unfolding ({cfg.name})", cfg.label, sections)
     print(f"report written to {page}")
