@@ -396,7 +396,7 @@ def run(cfg) -> Path:
     metrics["errors"] = [(_key(TrialSpec(**r["spec"])), r["error"]) for r in errors]
     metrics["trials"] = len(rows)
     phases = ("setup", "sense", "plan", "act", "total")
-    metrics["seconds_mean"] = {k: float(np.mean([r["seconds"].get(k, 0.0) for r in rows])) for k in phases}
+    metrics["seconds_median"] = {k: float(np.median([r["seconds"].get(k, 0.0) for r in rows])) for k in phases}
     if u.overlays:
         ov = [TrialSpec(c, 0, "3d", m, cfg.seed, 1) for c in cats for m in u.methods]
         overlays(ov, scene, out / "overlays.png", workers=int(u.workers))
