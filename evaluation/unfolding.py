@@ -278,11 +278,17 @@ def stage_table(rows: list[dict], categories) -> dict[str, list[float | None]]:
     """Success (%) per stage and category, plus "all", over the given trial rows; "trials"
     counts them."""
     cols = list(categories) + ["all"]
-    table: dict[str, list] = {"trials": [sum(1 for r in rows if c == "all" or r["spec"]["category"] == c) for c in cols]}
+
+    def of(c: str, valid: bool) -> list[dict]:
+        return [r for r in rows if (c == "all" or r["spec"]["category"] == c) and (not r["error"].startswith("PhysicsFailure")) == valid]
+
+    # a trial whose cloth failed in the simulator (e.g. through the table during the scripted
+    # folds) says nothing about the pipeline: counted apart, excluded from the percentages
+    table: dict[str, list] = {"trials": [len(of(c, True)) for c in cols], "physics failures (excluded)": [len(of(c, False)) for c in cols]}
     for st in STAGES + ("unfolded",):
         vals = []
-        for c in list(categories) + ["all"]:
-            sel = [r for r in rows if c == "all" or r["spec"]["category"] == c]
+        for c in cols:
+            sel = of(c, True)
             ok = [(r["unfolded"] if st == "unfolded" else r["success"][st]) for r in sel]
             vals.append(round(100.0 * float(np.mean(ok)), 1) if ok else None)
         table[st] = vals

@@ -67,7 +67,8 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
     assert a == b
     assert a["success"]["segmentation"] and a["coverage_folded"] < a["coverage_flat"]
     tab = stage_table([a], ["skirt"])
-    assert set(tab) == {"trials", "segmentation", "clustering", "pick_place", "unfolded"} and tab["segmentation"] == [100.0, 100.0]
+    assert set(tab) == {"trials", "physics failures (excluded)", "segmentation", "clustering", "pick_place", "unfolded"}
+    assert tab["segmentation"] == [100.0, 100.0] and tab["physics failures (excluded)"] == [0, 0]
     assert tab["trials"] == [1, 1]
     specs = trial_specs(["skirt", "polo"], 5, ["colour", "3d"], ["thesis", "ours"], 0)
     assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::8]] == [1, 1, 1, 2, 2]
