@@ -387,7 +387,7 @@ def run(cfg) -> Path:
             title = f"{len(sel)} trials over {len(cats)} categories (planned {u.trials_7_4} per category)"
             md.append(markdown_table(f"Table 7.4, 3D variant, {r} method: {title}", tab, thesis, cats))
             sections.append((f"Table 7.4: 3D variant, {r} method", _html_table(title, tab, thesis, cats)))
-    first = [row for row in rows if row["spec"]["method"] == u.methods[0]]  # one row per observation
+    first = [row for row in rows if row["spec"]["method"] == u.methods[0] and not row["error"].startswith("PhysicsFailure")]
     combos = [f"{c}+{r}" for c in CLUSTERINGS for r in RULES]
     edge = {k: round(100.0 * float(np.mean([row["fold_edge_on_line"].get(k, False) for row in first])), 1) for k in combos}
     on_fold = {c: round(100.0 * float(np.mean([row["highest_on_fold_by_method"].get(c, 0.0) >= 0.5 for row in first])), 1)
