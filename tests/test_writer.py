@@ -105,18 +105,20 @@ def test_overwrite_replaces_and_stale_parts_of_another_config_are_refused(tmp_pa
 def test_sigkill_at_any_moment_then_rerun_ends_identical(reference, tmp_path):
     out = tmp_path / "k.h5"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    # kill once right after the first shard is committed, once at an arbitrary early moment
+    # kill once right after the first shard is committed, once in the middle of writing a
+    # shard (its .tmp exists); a fixed delay let the resumed run finish first on an idle machine
     killed_running = []
-    for trigger in ("shard", 1.2):
+    parts = Path(str(out) + ".parts")
+    for trigger in ("shard", "tmp"):
         cmd = [sys.executable, "-m", "synth", *BASE, f"out={out}", "workers=2"]
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         t0 = time.time()
         while proc.poll() is None and time.time() - t0 < 120:
-            if trigger == "shard" and (Path(str(out) + ".parts") / "shard-00000.h5").exists():
+            if trigger == "shard" and (parts / "shard-00000.h5").exists():
                 break
-            if trigger != "shard" and time.time() - t0 > trigger:
+            if trigger == "tmp" and parts.exists() and any(parts.glob("shard-*.h5.tmp")):
                 break
-            time.sleep(0.02)
+            time.sleep(0.01)
         killed_running.append(proc.poll() is None)
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
