@@ -202,7 +202,11 @@ class UnfoldWorld:
             raise ValueError(f"no node beyond the fold line (flap {flap})")
         axis = np.array([-nrm[1], nrm[0], 0.0])
         centre = x[held].mean(axis=0)
-        hinge = np.r_[centre[:2] - (centre[:2] @ nrm - line_s) * nrm, cfg.hinge_height * cfg.collision_margin]
+        # the turn maps height z to 2 h - z: with the hinge h above every node, the mirrored flap
+        # lands above all the cloth (a hinge 2 margins above the table sent a flap that already
+        # held raised cloth through the table in 53 of 85 two-fold trials)
+        h = max(cfg.hinge_height * cfg.collision_margin, float(x[:, 2].max()) + cfg.hinge_height * cfg.collision_margin)
+        hinge = np.r_[centre[:2] - (centre[:2] @ nrm - line_s) * nrm, h]
         # heavy, with a large inertia: the anchors' pull must not spin it between velocity resets
         shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=0.3, physicsClientId=c)
         body = pb.createMultiBody(20.0, shape, -1, basePosition=hinge.tolist(), physicsClientId=c)
