@@ -29,6 +29,7 @@ import numpy as np
 from pipelines import paths
 from pipelines.geometry import Intrinsics, backproject, linearize_depth, opengl_projection_matrix, opengl_view_matrix
 from synth.garments import Garment
+from synth.writer import PhysicsFailure  # the writer's: one failure type for every scene
 
 
 @dataclass(frozen=True)
@@ -64,10 +65,6 @@ class SceneConfig:
     table_colour: tuple[int, int, int] = (235, 235, 230)
     table_half_extents: tuple[float, float] = (1.0, 0.8)
     max_coordinate: float = 3.0
-
-
-class PhysicsFailure(RuntimeError):
-    """The cloth exploded or left the table."""
 
 
 class UnfoldWorld:
@@ -135,9 +132,9 @@ class UnfoldWorld:
     def check(self) -> None:
         x = self.nodes()
         if not np.all(np.isfinite(x)) or np.abs(x).max() > self.cfg.max_coordinate:
-            raise PhysicsFailure(f"cloth exploded (max |coordinate| {np.nanmax(np.abs(x)):.3g} m)")
+            raise PhysicsFailure("explosion", f"max |coordinate| {np.nanmax(np.abs(x)):.3g} m")
         if x[:, 2].min() < -0.02:
-            raise PhysicsFailure(f"cloth passed through the table (min z {x[:, 2].min():.3f} m)")
+            raise PhysicsFailure("through_table", f"cloth passed through the table (min z {x[:, 2].min():.3f} m)")
 
     def settle(self, seconds: float | None = None) -> None:
         self.step(int(round((self.cfg.settle_s if seconds is None else seconds) / self.cfg.dt)))

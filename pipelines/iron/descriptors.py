@@ -117,7 +117,6 @@ class _VoxelGrid:
         self.origin = pts.min(axis=0)
         self.coords = (pts - self.origin) / voxel - 0.5  # continuous grid coordinates of the points
         idx = np.floor((pts - self.origin) / voxel).astype(np.int64)
-        self.idx = idx
         self.shape = tuple((idx.max(axis=0) + 1).tolist())
         self.flat = np.ravel_multi_index(idx.T, self.shape)
 

@@ -15,7 +15,8 @@ Without it the thesis's marker rule works on noisy maps, over-segmenting flat la
 several regions of equal median, which bumpiness tolerates. ``equalize=True`` restores the
 SPEC order; the unfolding harness reports clustering with both.
 
-Speed (``bench/plan_unfold.py``): TV denoising in float32 (2.7x faster than float64, same
+Speed (end to end: ``bench/plan_unfold.py``; the per-step factors below come from one
+profiling session, not a kept benchmark): TV denoising in float32 (2.7x faster than float64, same
 weight) and 20 iterations (`TV_ITERATIONS`), the gradients as OpenCV morphological gradients with the same disks (max - min over
 the footprint, equal to `skimage.filters.rank.gradient`, 100x faster) and OpenCV's watershed
 (4x faster than scikit-image's); its watershed-line pixels join the neighbouring region
