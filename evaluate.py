@@ -3,6 +3,7 @@
     python evaluate.py task=hanging classifier=runs/hangnet_classification/checkpoints/last.ckpt \
         trajectory=runs/hangnet_trajectory/checkpoints/last.ckpt
     python evaluate.py task=unfold unfold.trials_7_3=5 unfold.trials_7_4=20   # -> reports/unfolding/
+    python evaluate.py task=iron                                               # -> reports/ironing/
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ import logging
 import hydra
 from omegaconf import DictConfig, open_dict
 
-TASKS = ("hanging", "unfold")
-NAMES = {"hanging": "hanging", "unfold": "unfolding"}
+TASKS = ("hanging", "unfold", "iron")
+NAMES = {"hanging": "hanging", "unfold": "unfolding", "iron": "ironing"}
 LABELS = {
     "hanging": "thesis experiment: full dataset, thesis training settings",
     "unfold": "simulated replay of the thesis's unfolding experiments (PyBullet cloth, not the thesis's robots)",
+    "iron": "simulated replay of the thesis's ironing experiments (PyBullet cloth and iron, not the thesis's robot)",
 }
 
 
@@ -29,7 +31,11 @@ def main(cfg: DictConfig) -> None:
         cfg.name = cfg.name or NAMES[cfg.task]
         cfg.out = cfg.out or f"reports/{cfg.name}"
         cfg.label = cfg.label or LABELS[cfg.task]
-    if cfg.task == "unfold":
+    if cfg.task == "iron":
+        from evaluation import ironing
+
+        ironing.run(cfg)
+    elif cfg.task == "unfold":
         from evaluation import unfolding
 
         unfolding.run(cfg)

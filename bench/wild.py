@@ -6,7 +6,8 @@ The cloud: a 1.0 x 0.6 m garment on a board with two soft wrinkles (Gaussian rid
 high, 4 cm wide) and 0.3 mm noise, sampled uniformly at random to ``--points``. Prints, in one
 run: normals (exact, voxel), WiLD exact and voxel given the same normals, the JSI of their
 thesis-band wrinkle masks (target >= 0.95), the ratio exact / voxel, RSD's time on the same
-cloud, and `plan_ironing` end to end (target: WiLD voxel <= 1 s, the chain <= 5 s on 2 cores).
+cloud, and `plan_ironing` end to end on the garment with a board and a
+floor (``scene_cloud``) (target: WiLD voxel <= 1 s, the chain <= 5 s on 2 cores).
 """
 
 from __future__ import annotations
@@ -29,6 +30,21 @@ def garment_cloud(n: int, seed: int = 0) -> np.ndarray:
     return np.c_[xy, z + rng.normal(0, 0.0003, n)]
 
 
+def scene_cloud(n_garment: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """An ironing scene around `garment_cloud`: the garment 4 mm above a 1.3 x 0.8 m board top
+    (z = 0), the floor 0.9 m below, 0.3 mm noise; board, floor and garment coloured apart.
+    Returns (N, 3) points m and (N, 3) uint8 colours."""
+    rng = np.random.default_rng(seed + 1)
+    g = garment_cloud(n_garment, seed) + [0, 0, 0.004]
+    board = np.c_[rng.uniform([-0.65, -0.4], [0.65, 0.4], (n_garment // 4, 2)), rng.normal(0, 0.0003, n_garment // 4)]
+    board = board[(np.abs(board[:, 0]) > 0.5) | (np.abs(board[:, 1]) > 0.3)]  # the garment hides the rest
+    floor = np.c_[rng.uniform([-1.5, -1.5], [1.5, 1.5], (n_garment // 4, 2)), rng.normal(-0.9, 0.0003, n_garment // 4)]
+    pts = np.concatenate([g, board, floor])
+    col = np.concatenate([np.tile([40, 120, 60], (len(g), 1)), np.tile([170, 180, 200], (len(board), 1)),
+                          np.tile([90, 85, 80], (len(floor), 1))]).astype(np.uint8)  # fmt: skip
+    return pts, col
+
+
 def t(fn):
     t0 = time.perf_counter()
     out = fn()
@@ -40,6 +56,7 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--skip-exact", action="store_true")
     ap.add_argument("--skip-rsd", action="store_true")
+    ap.add_argument("--skip-chain", action="store_true")
     a = ap.parse_args()
     from pipelines.iron import normals, rsd, wild, wrinkle_mask
 
@@ -58,6 +75,14 @@ def main() -> None:
     if not a.skip_rsd:
         tr, _ = t(lambda: rsd(pts, point_normals=n_v))
         print(f"RSD (same normals, radius 0.03, plane radius 0.1): {tr:.2f} s")
+    if not a.skip_chain:
+        from pipelines.iron import plan_ironing
+
+        scene, colours = scene_cloud(a.points)
+        tc, plan = t(lambda: plan_ironing(scene, colours))
+        stages = ", ".join(f"{k} {v:.2f} s" for k, v in plan.stages.get("seconds", {}).items())
+        print(f"plan_ironing on a {a.points}-point garment ({len(scene)} points with board and floor): {tc:.2f} s "
+              f"(target 5 s); {stages}; {len(plan.waypoints)} waypoints")  # fmt: skip
 
 
 if __name__ == "__main__":

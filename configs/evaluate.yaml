@@ -4,7 +4,7 @@ defaults:
   - _self_
   - override hydra/job_logging: stdout
 
-task: hanging         # hanging | unfold
+task: hanging         # hanging | unfold | iron
 name: null            # default: the task's report name (hanging, unfolding)
 out: null             # default: reports/${name}
 data_file: data/hanging.h5
@@ -34,3 +34,14 @@ unfold:
   overlays: true
   run_missing: true    # false: report only the trials already in trials.jsonl (a partial run)
   scene: {}            # synth.unfolding.SceneConfig overrides, e.g. {max_edge: 0.04}
+
+# task=iron (thesis 7.3, evaluation/ironing.py)
+iron:
+  perception_trials: 10   # table 7.5 (half one wrinkle, half two)
+  calibration_trials: 10  # separate trials that calibrate the WiLD band and the RSD threshold
+  ironing_trials: 5       # table 7.6 / figure 7.10
+  max_iterations: 3       # ironing passes per trial
+  ironing_bands: [thesis, calibrated]   # WiLD band of the ironing plans: (0.4, 0.95), and the one calibrated (same scenes)
+  workers: 2
+  scene: {}               # synth.ironing.IroningSceneConfig overrides
+  controller: {approach_height: 0.03}   # pipelines.iron.ControllerConfig overrides (thesis: -20 N, K_f 0.005)

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from evaluation.trials import load_rows, pool_map
 from pipelines.unfold import UnfoldPlan, plan_unfold, plan_unfold_cloud, plan_unfold_rgbd
 from pipelines.unfold.pick_place import RULES
 from pipelines.unfold.plan import CLUSTERINGS
@@ -157,7 +158,7 @@ def observe(world: UnfoldWorld, variant: str, method: str, rng: np.random.Genera
 def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float = 0.9, max_actions: int = 3,
               keep_plan: bool = False) -> tuple[TrialResult, UnfoldPlan | None, np.ndarray | None]:  # fmt: skip
     """One trial; deterministic in ``spec`` (garment, folds and sensor noise from its seed) when
-    run in a fresh process (see `_pool_map`)."""
+    run in a fresh process (see `evaluation.trials.pool_map`)."""
     scene = scene or SceneConfig()
     cat = CATEGORIES.index(spec.category)
     rng = np.random.default_rng([spec.seed, cat, spec.index])
@@ -236,37 +237,19 @@ def _run_one(args):
     return (asdict(res), plan, layers) if keep else asdict(res)
 
 
-def _pool_map(fn, items: list, workers: int):
-    """``fn`` over ``items`` in fresh spawned processes, one item per process: PyBullet's
-    self-collision leaks state between connections of one process (measured here: the same
-    trial run twice in one process differed in the 4th digit of its coverage), so every trial
-    gets a new process; results come back in completion order."""
-    from multiprocessing import get_context
-
-    with get_context("spawn").Pool(max(1, workers), maxtasksperchild=1) as pool:
-        yield from pool.imap_unordered(fn, items)
-
-
 def run_trials(specs: list[TrialSpec], out: Path, scene: SceneConfig, workers: int = 1, run_missing: bool = True) -> list[dict]:
     """Run (or resume) trials; each finished trial is appended to ``out/trials.jsonl`` as one
     line, so a killed run continues where it stopped and ends with the same results. With
     ``run_missing`` False nothing runs: the trials already done are returned (a report of a
     partial run)."""
     path = out / "trials.jsonl"
-    done: dict[str, dict] = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:  # a line cut by a kill
-                continue
-            done[_key(TrialSpec(**row["spec"]))] = row
+    done = load_rows(path, lambda row: _key(TrialSpec(**row["spec"])))
     todo = [s for s in specs if _key(s) not in done]
     log.info("unfolding trials: %d to run, %d already done", len(todo), len(specs) - len(todo))
     if not run_missing:
         return [done[_key(s)] for s in specs if _key(s) in done]
     with path.open("a") as fh:
-        for row in _pool_map(_run_one, [(s, scene, False) for s in todo], workers):
+        for row in pool_map(_run_one, [(s, scene, False) for s in todo], workers):
             fh.write(json.dumps(row) + "\n")
             fh.flush()
             done[_key(TrialSpec(**row["spec"]))] = row
@@ -323,7 +306,7 @@ def overlays(specs: list[TrialSpec], scene: SceneConfig, path: Path, workers: in
     from evaluation.report import _plt, unfold_overlay
 
     plt = _plt()
-    got = {_key(TrialSpec(**r["spec"])): (r, p, lay) for r, p, lay in _pool_map(_run_one, [(s, scene, True) for s in specs], workers)}
+    got = {_key(TrialSpec(**r["spec"])): (r, p, lay) for r, p, lay in pool_map(_run_one, [(s, scene, True) for s in specs], workers)}
     fig, axes = plt.subplots(len(specs) // 2 + len(specs) % 2, 2, figsize=(8, 3.2 * (len(specs) // 2 + 1)), squeeze=False)
     for ax, s in zip(axes.ravel(), specs):
         res, plan, layers = got[_key(s)]

@@ -108,3 +108,18 @@ def backproject(depth: np.ndarray, intr: Intrinsics) -> np.ndarray:
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     z = np.asarray(depth, np.float64)
     return np.stack([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z], axis=-1)
+
+
+def look_at_pose(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """world_from_camera (OpenCV axes) of a camera at ``eye`` looking at ``target`` with the
+    image's up direction towards +z."""
+    forward = target - eye
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    if np.linalg.norm(right) < 1e-9:
+        right = np.array([0.0, -1.0, 0.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, down, forward, eye
+    return pose

@@ -48,6 +48,7 @@ from pipelines.geometry import (
     Intrinsics,
     backproject,
     linearize_depth,
+    look_at_pose,
     opengl_projection_matrix,
     opengl_view_matrix,
 )
@@ -266,21 +267,6 @@ def frame_intrinsics(cfg: DictConfig, fov_deg: float) -> Intrinsics:
     w, h = cfg.camera.width, cfg.camera.height
     f = (h / 2) / np.tan(np.radians(fov_deg) / 2)
     return Intrinsics(f, f, w / 2, h / 2, w, h)
-
-
-def look_at_pose(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """strip_from_camera (OpenCV axes) of a camera at ``eye`` looking at ``target`` with the
-    image's up direction towards +z."""
-    forward = target - eye
-    forward = forward / np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    if np.linalg.norm(right) < 1e-9:
-        right = np.array([0.0, -1.0, 0.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, down, forward, eye
-    return pose
 
 
 def spherical(centre: np.ndarray, distance: float, elevation_deg: float, azimuth_deg: float) -> np.ndarray:

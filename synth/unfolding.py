@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from pipelines import paths
-from pipelines.geometry import Intrinsics, backproject, linearize_depth, opengl_projection_matrix, opengl_view_matrix
+from pipelines.geometry import Intrinsics, backproject, linearize_depth, look_at_pose, opengl_projection_matrix, opengl_view_matrix
 from synth.garments import Garment
 from synth.writer import PhysicsFailure  # the writer's: one failure type for every scene
 
@@ -326,8 +326,6 @@ class UnfoldWorld:
     def scan_poses(self) -> list[np.ndarray]:
         """The views of the 3D scan: the bird's-eye view and ``scan_views`` views on each of two
         circles (inclinations from the table normal, thesis 7.2.2), all looking at the centre."""
-        from synth.strip import look_at_pose
-
         poses = [self.top_pose()]
         centre = np.zeros(3)
         for inc in self.cfg.scan_inclination_deg:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evaluation.unfolding import TrialSpec, _pool_map, _run_one, stage_table, trial_specs
+from evaluation.trials import pool_map
+from evaluation.unfolding import TrialSpec, _run_one, stage_table, trial_specs
 from synth.garments import CATEGORIES, _simple, draw_garment
 from synth.unfolding import SceneConfig, UnfoldWorld
 
@@ -60,7 +61,7 @@ def test_fold_hides_area_and_layer_map_counts_the_flap_twice():
 
 def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them():
     spec = TrialSpec("skirt", 0, "colour", "ours", 0, 1)
-    rows = list(_pool_map(_run_one, [(spec, SceneConfig(), False)] * 2, 2))
+    rows = list(pool_map(_run_one, [(spec, SceneConfig(), False)] * 2, 2))
     a, b = (dict(r) for r in rows)
     for r in (a, b):
         r.pop("seconds")

@@ -30,6 +30,7 @@ class ControllerConfig:
     contact_threshold: float = -2.0  # N: contact once F_z is below this
     lower_speed: float = 0.01  # m/s
     approach_height: float = 0.05  # m above the first / last waypoint
+    approach_speed: float = 0.1  # m/s, free-space moves (approach, retreat)
     tolerance: float = 0.005  # m, waypoint reached in x, y
     max_step: float = 0.01  # m, largest z correction per period (a safety clamp)
 
@@ -62,7 +63,7 @@ class IroningController:
         d = np.zeros(3)
         if self.phase == "approach":
             goal = w[0] + [0, 0, c.approach_height]
-            d = _towards(p, goal, max(c.speed, c.lower_speed) * dt)
+            d = _towards(p, goal, c.approach_speed * dt)
             if np.linalg.norm(goal - p) < 1e-4:
                 self.phase = "lower"
         elif self.phase == "lower":
@@ -85,7 +86,7 @@ class IroningController:
             d[2] = float(np.clip(c.force_gain * (c.target_force - f[2]), -c.max_step, c.max_step))
         elif self.phase == "retreat":
             goal = np.r_[p[:2], w[-1][2] + c.approach_height]
-            d = _towards(p, goal, c.lower_speed * dt * 4)
+            d = _towards(p, goal, c.approach_speed * dt)
             if np.linalg.norm(goal - p) < 1e-4:
                 self.phase = "done"
         self.log.append((self.phase, p.copy(), f.copy(), d.copy()))

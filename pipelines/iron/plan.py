@@ -29,6 +29,18 @@ class IroningPlan:
     stages: dict = field(default_factory=dict)
 
 
+def board_frame_points(points: np.ndarray, board, viewpoint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``points`` (N, 3) m in the board frame (`pipelines.planes.plane_frame`: z along the
+    board normal), and the viewpoint (3,) there: ``viewpoint`` (input frame) transformed, or by
+    default 1 m above the points' centre."""
+    input_from_board = plane_frame(board)
+    R, t = input_from_board[:3, :3], input_from_board[:3, 3]
+    local = (np.asarray(points, float) - t) @ R
+    if viewpoint is None:
+        return local, np.r_[local[:, :2].mean(axis=0), local[:, 2].max() + 1.0]
+    return local, (np.asarray(viewpoint, float) - t) @ R
+
+
 def plan_ironing(
     points: np.ndarray,
     colors: np.ndarray | None = None,
@@ -47,13 +59,9 @@ def plan_ironing(
     pts = check_points(points, min_points=50)
     seg = segment_board(pts, colors, up=up, seed=seed)
     g = np.flatnonzero(seg.garment)
-    gp = pts[g]
+    local, vp = board_frame_points(pts[g], seg.board, viewpoint)
     input_from_board = plane_frame(seg.board)
     R, t = input_from_board[:3, :3], input_from_board[:3, 3]
-    local = (gp - t) @ R  # board frame: z along the board normal
-    vp = None if viewpoint is None else (np.asarray(viewpoint, float) - t) @ R
-    if vp is None:
-        vp = np.r_[local[:, :2].mean(axis=0), local[:, 2].max() + 1.0]
     w = wild(local, radius=radius, normal_radius=normal_radius, viewpoint=vp, method=method)
     flags = wrinkle_mask(w, band)
     view = top_view(local, resolution)

@@ -1,0 +1,137 @@
+"""The simulated ironing scene (synth/ironing.py) and its harness (evaluation/ironing.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evaluation import ironing as harness
+from synth.ironing import IroningSceneConfig, IroningWorld, Wrinkle, draw_trial
+
+
+def test_trials_are_reproducible_and_wrinkles_are_tapered_ridges():
+    a, b = draw_trial(np.random.default_rng(3), 2), draw_trial(np.random.default_rng(3), 2)
+    assert a == b and len(a.wrinkles) == 2
+    assert len(draw_trial(np.random.default_rng(3), 0).wrinkles) == 0
+    with pytest.raises(ValueError, match="wrinkles must be 0, 1 or 2"):
+        draw_trial(np.random.default_rng(0), 3)
+    w = Wrinkle((0.0, 0.0), 0.0, 0.1, 0.02, 0.015)
+    xy = np.array([[0.0, 0.0], [0.0, 0.015], [0.05, 0.0], [0.07, 0.0], [0.1, 0.0]])
+    z = w.profile(xy, taper=0.04)
+    assert z[0] == pytest.approx(0.02) and z[1] == pytest.approx(0.02 * np.exp(-0.5))
+    assert z[2] == pytest.approx(0.02) and z[3] == pytest.approx(0.01) and z[4] == 0.0  # tapered beyond the crest
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = IroningWorld(draw_trial(np.random.default_rng(1), 1))
+    w.settle(0.4)
+    yield w
+    w.close()
+
+
+def test_the_wrinkle_stays_up_and_the_scan_labels_it(world):
+    cfg = world.cfg
+    assert 0.01 < world.wrinkle_height() < 0.03  # a ridge of 1.5-2.5 cm: it neither collapses nor explodes
+    x = world.nodes()
+    assert x[:, 2].min() > cfg.board_height  # on the board, not through it
+    scan = world.scan(np.random.default_rng(0))
+    assert scan.points.shape == scan.colors.shape and scan.points.dtype == np.float64
+    assert 20_000 < scan.garment.sum() < 80_000  # a 0.4 x 0.3 m panel at 2.5 mm voxels
+    assert np.all(scan.garment[scan.wrinkle])  # ground truth only on the garment
+    assert np.all(scan.height[scan.wrinkle] > cfg.collision_margin + cfg.gt_height)
+    assert 0.02 < scan.wrinkle.sum() / scan.garment.sum() < 0.5
+    # the garment pixels' noise-free heights are the cloth's: a few mm above the board
+    assert np.median(scan.height[scan.garment]) == pytest.approx(cfg.collision_margin, abs=0.002)
+
+
+def test_the_wrist_sensor_reads_what_the_iron_presses_with(world):
+    cfg = world.cfg
+    # press on the board's bare nose (rigid contact): 10 N from the arm's spring
+    target = np.array([0.35, 0.0, cfg.board_height])
+    world.teleport(target + [0, 0, cfg.sole_half_extents[2] + 0.002] - world.park)
+    world.command = target + [0, 0, cfg.sole_half_extents[2] - 10.0 / cfg.arm_stiffness_z] - world.park
+    world.step(int(0.3 / cfg.dt))
+    f = world.iron_force()
+    assert f[2] == pytest.approx(-10.0, abs=1.0) and np.abs(f[:2]).max() < 1.0
+    assert world.iron_position()[2] == pytest.approx(cfg.board_height, abs=0.003)
+    world.teleport(world.PARK)
+    world.step(int(0.1 / cfg.dt))
+    assert np.abs(world.iron_force()).max() < 0.5  # in free air: the sole's weight is compensated
+
+
+def test_the_board_outline_is_convex_with_a_nose():
+    cfg = IroningSceneConfig()
+    w = IroningWorld.__new__(IroningWorld)
+    w.cfg = cfg
+    poly = w.board_outline()
+    e = np.diff(np.vstack([poly, poly[:1]]), axis=0)
+    cross = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+    assert np.all(cross >= -1e-12)  # counter-clockwise and convex (PyBullet takes the hull)
+    assert poly[:, 0].max() == pytest.approx(cfg.board_length / 2) and poly[:, 1].max() == pytest.approx(cfg.board_width / 2)
+    tip = poly[np.abs(poly[:, 0] - poly[:, 0].max()) < 0.05]
+    assert np.abs(tip[:, 1]).max() < cfg.board_width / 2  # narrower at the nose
+
+
+def test_jsi_calibration_and_table_from_rows():
+    assert harness.jsi(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool)) == pytest.approx(1 / 3)
+    assert harness.jsi(np.zeros(3, bool), np.zeros(3, bool)) == 1.0
+    g = np.array([True] * 6 + [False] * 2)
+    truth = np.array([1, 1, 1, 0, 0, 0, 0, 0], bool)
+    vals = {"wild_exact": np.array([0.5, 0.6, 0.7, 1.0, 0.0, 0.99]), "rsd_min": np.array([0.01, 0.02, 0.03, 0.1, 0.1, 0.1])}
+    s = harness.masks_jsi(g, truth, vals, (0.4, 0.95), 0.05)
+    assert s["wild_exact"] == 1.0 and s["rsd_min"] == 1.0
+
+    def row(kind, i, w, best):
+        grid = {n: {harness._band_key(b): (0.9 if b == best else 0.1) for b in harness.BANDS} for n in ("wild_exact", "wild_voxel")}
+        grid["rsd_min"] = {harness._t_key(t): (0.8 if t == 0.03 else 0.2) for t in harness.RSD_GRID}
+        return {"spec": {"kind": kind, "index": i, "wrinkles": w, "seed": 0}, "error": "", "grid": grid,
+                "jsi": {"wild_exact": 0.4, "wild_voxel": 0.5, "rsd_min": 0.3}, "garment_points": 100, "points": 1000,
+                "segmentation_iou": 0.97, "seconds": {"wild_exact": 2.0, "wild_voxel": 0.1, "rsd_min": 3.0, "plan_ironing": 1.0}}
+    # fmt: skip
+
+    cal = harness.calibrate([row("calibration", i, 1, (0.2, 0.8)) for i in range(3)])
+    assert cal["wild_band"] == [0.2, 0.8] and cal["rsd_threshold"] == 0.03 and cal["trials"] == 3
+    tab = harness.table_7_5([row("perception", 0, 1, (0.2, 0.8)), row("perception", 1, 2, (0.0, 0.5))], cal)
+    assert tab["thesis thresholds"]["wild_exact"]["all"] == 40.0
+    assert tab["calibrated thresholds"]["wild_exact"] == {"all": 50.0, "one wrinkle": 90.0, "two wrinkles": 10.0}
+    assert tab["calibrated thresholds"]["rsd_min"]["all"] == 80.0 and tab["trials"] == 2
+    with pytest.raises(ValueError, match="no calibration trial"):
+        harness.calibrate([{**row("calibration", 0, 1, (0.2, 0.8)), "error": "PhysicsFailure: x"}])
+    kinds = [s.kind for s in harness.specs(4, 2, 3, 0)]
+    assert kinds == ["perception"] * 4 + ["calibration"] * 2 + ["ironing"] * 3 + ["flat"]
+    assert [s.wrinkles for s in harness.specs(4, 0, 0, 0)[:4]] == [1, 1, 2, 2]
+
+
+def _evaluate(tmp_path, *overrides):
+    from conftest import CONFIGS
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=["task=iron", f"out={tmp_path}", "name=t", "label=test", *overrides])
+    return harness.run(cfg)
+
+
+def test_harness_rejects_bad_settings_before_running(tmp_path):
+    for bad, match in (("iron.perception_trials=-1", "perception_trials"), ("iron.ironing_bands=[magic]", "ironing_bands"),
+                       ("iron.calibration_trials=0", "calibration_trials"), ("+iron.scene.wobble=1", "wobble")):  # fmt: skip
+        with pytest.raises((ValueError, TypeError), match=match):
+            _evaluate(tmp_path, bad)
+    assert not (tmp_path / "trials.jsonl").exists()
+
+
+@pytest.mark.slow
+def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
+    import json
+
+    args = ["iron.perception_trials=1", "iron.calibration_trials=1", "iron.ironing_trials=1", "iron.max_iterations=1",
+            "iron.ironing_bands=[calibrated]"]  # fmt: skip
+    page = _evaluate(tmp_path, *args)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert page.exists() and (tmp_path / "figure_7_10_calibrated.png").exists()
+    assert m["table_7_5"]["trials"] == 1 and len(m["table_7_6"]["calibrated"][0]["iterations"]) == 2
+    it = m["table_7_6"]["calibrated"][0]["iterations"][0]
+    assert it["ironing"]["completed"] and it["ironing"]["force_mean_N"] == pytest.approx(-20, abs=5)
+    lines = (tmp_path / "trials.jsonl").read_text().splitlines()
+    _evaluate(tmp_path, *args)  # everything done: nothing re-run
+    assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
