@@ -45,7 +45,8 @@ from synth.writer import PhysicsFailure
 log = logging.getLogger(__name__)
 
 THESIS_TABLE_7_5 = {"jsi_pct": {"wild": 64.4, "rsd": 38.1}, "seconds": {"wild": 35.7, "rsd": 51.2}}
-THESIS_TABLE_7_6 = "every one of the thesis's trials reached zero wrinkleness in 2 iterations"
+THESIS_TABLE_7_6 = {"iterations": [2, 2, 2, 2, 2], "seconds_per_iteration": [71.827, 67.803, 72.561, 75.684, 63.684],
+                    "note": "every trial reached zero wrinkleness in 2 iterations (real garments, robot, -60 IU force threshold)"}
 KINDS = ("perception", "calibration", "ironing", "flat")
 RSD_THRESHOLD = 0.05  # m
 #: The calibration grids: WiLD bands (low, high) in steps of 0.05, RSD r_min thresholds (m).
@@ -323,7 +324,10 @@ def _md_7_6(rows: list[dict], flat: dict | None) -> str:
             lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | - | {r['error']} | | | | | | | |")
     if flat and not flat["error"]:
         lines.append(f"\nFlat panel (no wrinkle): wrinkleness {flat['plan_wrinkleness']:.3f} (the metric's floor with min-max "
-                     f"normalisation), ground-truth wrinkle points {flat['truth_points']}. Thesis: {THESIS_TABLE_7_6}.")  # fmt: skip
+                     f"normalisation), ground-truth wrinkle points {flat['truth_points']}.")  # fmt: skip
+    th = THESIS_TABLE_7_6
+    lines.append(f"\nThesis (table 7.6): {th['note']}; seconds per iteration (the manipulation only) "
+                 f"{', '.join(f'{v:.1f}' for v in th['seconds_per_iteration'])}.")
     return "\n".join(lines) + "\n"
 
 

@@ -32,15 +32,13 @@ mass-spring cloth onto the board; the sensor then reads the board's force.
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from pipelines.geometry import Intrinsics, backproject, linearize_depth, look_at_pose, opengl_projection_matrix, opengl_view_matrix
+from pipelines.geometry import backproject, look_at_pose
 from synth.garments import hsv_to_rgb, mesh_outline
+from synth.world import ClothWorld
 from synth.writer import PhysicsFailure
 
 
@@ -161,19 +159,12 @@ class Scan:
     height: np.ndarray
 
 
-class IroningWorld:
+class IroningWorld(ClothWorld):
     """One ironing scene in a fresh PyBullet connection (files in a private temp dir)."""
 
     def __init__(self, trial: IroningTrial, cfg: IroningSceneConfig = IroningSceneConfig()):
-        import pybullet as pb
-
-        self.pb, self.cfg, self.trial = pb, cfg, trial
-        self.tmp = Path(tempfile.mkdtemp(prefix="laundrylab-iron-"))
-        self.cid = c = pb.connect(pb.DIRECT)
-        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=c)
-        pb.setGravity(0, 0, -9.81, physicsClientId=c)
-        pb.setTimeStep(cfg.dt, physicsClientId=c)
-        self.time = 0.0
+        super().__init__(cfg, "laundrylab-iron-")
+        pb, c, self.trial = self.pb, self.cid, trial
         floor_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[3, 3, 0.05], physicsClientId=c)
         floor_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[3, 3, 0.05], rgbaColor=_rgba(cfg.floor_colour), physicsClientId=c)
         self.floor = pb.createMultiBody(0, floor_col, floor_vis, basePosition=[0, 0, -0.05], physicsClientId=c)
@@ -367,11 +358,6 @@ class IroningWorld:
         }
 
     # -- sensing -------------------------------------------------------------------------------
-    def intrinsics(self) -> Intrinsics:
-        w, h = self.cfg.image_size
-        f = (h / 2) / np.tan(np.radians(self.cfg.fov_deg) / 2)
-        return Intrinsics(f, f, w / 2, h / 2, w, h)
-
     def scan_poses(self) -> list[np.ndarray]:
         """A view from above the garment and ``scan_views`` views on a circle around it at
         ``scan_inclination_deg`` from the vertical, all looking at the garment's centre."""
@@ -384,26 +370,6 @@ class IroningWorld:
             poses.append(look_at_pose(centre + cfg.scan_distance * np.array([si * np.cos(az), si * np.sin(az), co]), centre))
         return poses
 
-    def render(self, world_from_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8, noise-free depth (H, W) float32 m (0 where nothing is seen) and
-        the body id of each pixel (-1 none)."""
-        pb, intr = self.pb, self.intrinsics()
-        near, far = 0.05, 5.0
-        _, _, rgba, buf, seg = pb.getCameraImage(
-            intr.width, intr.height,
-            viewMatrix=opengl_view_matrix(world_from_camera).T.ravel().tolist(),
-            projectionMatrix=opengl_projection_matrix(intr, near, far, 1.0).T.ravel().tolist(),
-            renderer=pb.ER_TINY_RENDERER, lightDirection=[0.3, 0.2, 1.0], lightAmbientCoeff=0.55,
-            lightDiffuseCoeff=0.45, lightSpecularCoeff=0.0, shadow=0, physicsClientId=self.cid,
-        )  # fmt: skip
-        h, w = intr.height, intr.width
-        rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
-        depth = linearize_depth(np.asarray(buf, np.float64).reshape(h, w), near, far)
-        depth[depth > 0.999 * far] = 0.0
-        body = np.asarray(seg, np.int64).reshape(h, w)
-        body = np.where(body >= 0, body & ((1 << 24) - 1), -1)
-        return rgb, depth.astype(np.float32), body
-
     def scan(self, rng: np.random.Generator | None = None) -> Scan:
         """Fuse every scan view into one cloud, voxelised at ``voxel`` (the first point of each
         voxel in view order represents it), with depth noise along each ray when ``rng`` is
@@ -411,7 +377,8 @@ class IroningWorld:
         cfg, intr = self.cfg, self.intrinsics()
         pts, cols, garment, clean = [], [], [], []
         for pose in self.scan_poses():
-            rgb, depth, body = self.render(pose)
+            rgb, depth, body = self.render_raw(pose, segmentation=True)
+            depth = depth.astype(np.float32)  # as the sensor's float32 depth image
             seen = depth > 0
             d = depth[seen].astype(np.float64)
             cam = backproject(depth, intr)[seen]
@@ -431,16 +398,6 @@ class IroningWorld:
         height = q[idx, 2] - cfg.board_height
         wrinkle = g & (height > cfg.collision_margin + cfg.gt_height)
         return Scan(p[idx], np.concatenate(cols)[idx], g, wrinkle, height)
-
-    def close(self) -> None:
-        self.pb.disconnect(physicsClientId=self.cid)
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-    def __enter__(self) -> IroningWorld:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def _rgba(rgb) -> list[float]:

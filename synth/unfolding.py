@@ -19,16 +19,14 @@ each cell), which defines the true silhouette and the true folded (multi-layer) 
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from pipelines import paths
-from pipelines.geometry import Intrinsics, backproject, linearize_depth, look_at_pose, opengl_projection_matrix, opengl_view_matrix
+from pipelines.geometry import backproject, look_at_pose
 from synth.garments import Garment
+from synth.world import ClothWorld
 from synth.writer import PhysicsFailure  # the writer's: one failure type for every scene
 
 
@@ -67,18 +65,12 @@ class SceneConfig:
     max_coordinate: float = 3.0
 
 
-class UnfoldWorld:
+class UnfoldWorld(ClothWorld):
     """One garment on the table in a fresh PyBullet connection (files in a private temp dir)."""
 
     def __init__(self, garment: Garment, cfg: SceneConfig = SceneConfig()):
-        import pybullet as pb
-
-        self.pb, self.cfg, self.garment = pb, cfg, garment
-        self.tmp = Path(tempfile.mkdtemp(prefix="laundrylab-unfold-"))
-        self.cid = c = pb.connect(pb.DIRECT)
-        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=c)
-        pb.setGravity(0, 0, -9.81, physicsClientId=c)
-        pb.setTimeStep(cfg.dt, physicsClientId=c)
+        super().__init__(cfg, "laundrylab-unfold-")
+        pb, c, self.garment = self.pb, self.cid, garment
         hx, hy = cfg.table_half_extents
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.02], physicsClientId=c)
         rgba = [v / 255 for v in cfg.table_colour] + [1]
@@ -115,7 +107,6 @@ class UnfoldWorld:
         if nodes.shape[0] != len(v2) or np.abs(nodes[:, :2] - v2).max() > 1e-5:
             raise RuntimeError("PyBullet reordered the garment's nodes; the ground truth would be wrong")
         self.triangles = tris
-        self.time = 0.0
 
     # -- state -----------------------------------------------------------------------------
     def nodes(self) -> np.ndarray:
@@ -283,34 +274,10 @@ class UnfoldWorld:
         return float(covered.sum() * resolution**2 / self.garment.area)
 
     # -- sensing ---------------------------------------------------------------------------
-    def intrinsics(self) -> Intrinsics:
-        w, h = self.cfg.image_size
-        f = (h / 2) / np.tan(np.radians(self.cfg.fov_deg) / 2)
-        return Intrinsics(f, f, w / 2, h / 2, w, h)
-
     def render(self, world_from_camera: np.ndarray, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         """RGB (H, W, 3) uint8 and depth (H, W) float32 m (z along the optical axis; 0 where
         nothing is seen), with the configured depth noise when ``rng`` is given."""
-        pb, intr = self.pb, self.intrinsics()
-        near, far = 0.05, 5.0
-        _, _, rgba, buf, _ = pb.getCameraImage(
-            intr.width,
-            intr.height,
-            viewMatrix=opengl_view_matrix(world_from_camera).T.ravel().tolist(),
-            projectionMatrix=opengl_projection_matrix(intr, near, far, 1.0).T.ravel().tolist(),
-            renderer=pb.ER_TINY_RENDERER,
-            lightDirection=[0.3, 0.2, 1.0],
-            lightAmbientCoeff=0.55,
-            lightDiffuseCoeff=0.45,
-            lightSpecularCoeff=0.0,
-            shadow=0,
-            flags=pb.ER_NO_SEGMENTATION_MASK,
-            physicsClientId=self.cid,
-        )
-        h, w = intr.height, intr.width
-        rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
-        depth = linearize_depth(np.asarray(buf, np.float64).reshape(h, w), near, far)
-        depth[depth > 0.999 * far] = 0.0
+        rgb, depth, _ = self.render_raw(world_from_camera)
         if rng is not None and self.cfg.depth_noise > 0:
             seen = depth > 0
             depth[seen] += rng.normal(0.0, self.cfg.depth_noise, int(seen.sum()))
@@ -347,13 +314,3 @@ class UnfoldWorld:
             pts = backproject(depth, intr)[depth > 0]
             clouds.append(pts @ pose[:3, :3].T + pose[:3, 3])
         return np.concatenate(clouds).astype(np.float64)
-
-    def close(self) -> None:
-        self.pb.disconnect(physicsClientId=self.cid)
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-    def __enter__(self) -> UnfoldWorld:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

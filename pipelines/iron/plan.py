@@ -3,6 +3,7 @@ scanned cloud to the waypoints the controller follows."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,7 +20,8 @@ class IroningPlan:
     """``waypoints`` (M, 3) m in the input frame, from the interior to the rim (empty when no
     wrinkle is found); ``wrinkle_mask`` (N,) bool over the input points (False off the
     garment); ``wrinkleness`` (eq. 7.7, flagged / garment points); ``wild`` (N,) (NaN off the
-    garment); the stages in ``segmentation`` and ``stages``."""
+    garment); the stages in ``segmentation`` and ``stages`` (with each stage's wall time in
+    ``stages["seconds"]``: segmentation, wild (normals included), path)."""
 
     waypoints: np.ndarray
     wrinkle_mask: np.ndarray
@@ -57,12 +59,15 @@ def plan_ironing(
     the path. ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
     ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the garment)."""
     pts = check_points(points, min_points=50)
+    t0 = time.perf_counter()
     seg = segment_board(pts, colors, up=up, seed=seed)
+    t1 = time.perf_counter()
     g = np.flatnonzero(seg.garment)
     local, vp = board_frame_points(pts[g], seg.board, viewpoint)
     input_from_board = plane_frame(seg.board)
     R, t = input_from_board[:3, :3], input_from_board[:3, 3]
     w = wild(local, radius=radius, normal_radius=normal_radius, viewpoint=vp, method=method)
+    t2 = time.perf_counter()
     flags = wrinkle_mask(w, band)
     view = top_view(local, resolution)
     garment_img = view.index >= 0
@@ -75,5 +80,7 @@ def plan_ironing(
     full_mask[g] = flags
     full_wild = np.full(len(pts), np.nan)
     full_wild[g] = w
-    stages = {"garment_points": int(len(g)), "path_px": path, "blob_px": int(blob.sum()), "input_from_board": input_from_board}
+    seconds = {"segmentation": t1 - t0, "wild": t2 - t1, "path": time.perf_counter() - t2}
+    stages = {"garment_points": int(len(g)), "path_px": path, "blob_px": int(blob.sum()), "input_from_board": input_from_board,
+              "seconds": seconds}  # fmt: skip
     return IroningPlan(waypoints, full_mask, wrinkleness(flags), full_wild, seg, stages)

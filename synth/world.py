@@ -1,0 +1,68 @@
+"""What the unfolding and ironing scenes share: a private PyBullet connection with a deformable
+world, the sensor's intrinsics from an image size and a vertical field of view, rendering with
+the TinyRenderer, and cleanup."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pipelines.geometry import Intrinsics, linearize_depth, opengl_projection_matrix, opengl_view_matrix
+
+
+class ClothWorld:
+    """A fresh PyBullet connection (``self.cid``) with gravity and ``cfg.dt``, files in a private
+    temp dir (``self.tmp``). ``cfg`` needs ``dt``, ``image_size`` (W, H) and ``fov_deg``."""
+
+    NEAR, FAR = 0.05, 5.0  # m, the render's clipping planes
+
+    def __init__(self, cfg, prefix: str):
+        import pybullet as pb
+
+        self.pb, self.cfg = pb, cfg
+        self.tmp = Path(tempfile.mkdtemp(prefix=prefix))
+        self.cid = pb.connect(pb.DIRECT)
+        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.cid)
+        pb.setGravity(0, 0, -9.81, physicsClientId=self.cid)
+        pb.setTimeStep(cfg.dt, physicsClientId=self.cid)
+        self.time = 0.0
+
+    def intrinsics(self) -> Intrinsics:
+        w, h = self.cfg.image_size
+        f = (h / 2) / np.tan(np.radians(self.cfg.fov_deg) / 2)
+        return Intrinsics(f, f, w / 2, h / 2, w, h)
+
+    def render_raw(self, world_from_camera: np.ndarray, segmentation: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """RGB (H, W, 3) uint8, noise-free depth (H, W) float64 m along the optical axis (0 where
+        nothing is seen) and, with ``segmentation``, the body id of each pixel (-1 none)."""
+        pb, intr = self.pb, self.intrinsics()
+        _, _, rgba, buf, seg = pb.getCameraImage(
+            intr.width, intr.height,
+            viewMatrix=opengl_view_matrix(world_from_camera).T.ravel().tolist(),
+            projectionMatrix=opengl_projection_matrix(intr, self.NEAR, self.FAR, 1.0).T.ravel().tolist(),
+            renderer=pb.ER_TINY_RENDERER, lightDirection=[0.3, 0.2, 1.0], lightAmbientCoeff=0.55,
+            lightDiffuseCoeff=0.45, lightSpecularCoeff=0.0, shadow=0,
+            flags=0 if segmentation else pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid,
+        )  # fmt: skip
+        h, w = intr.height, intr.width
+        rgb = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3].copy()
+        depth = linearize_depth(np.asarray(buf, np.float64).reshape(h, w), self.NEAR, self.FAR)
+        depth[depth > 0.999 * self.FAR] = 0.0
+        body = None
+        if segmentation:
+            body = np.asarray(seg, np.int64).reshape(h, w)
+            body = np.where(body >= 0, body & ((1 << 24) - 1), -1)
+        return rgb, depth, body
+
+    def close(self) -> None:
+        self.pb.disconnect(physicsClientId=self.cid)
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
