@@ -56,3 +56,9 @@ def test_bad_scenes_raise():
         plan_ironing(wall)
     with pytest.raises(ValueError, match="NaN"):
         plan_ironing(np.full((100, 3), np.nan))
+    with pytest.raises(ValueError, match="float"):
+        plan_ironing(np.zeros((100, 3), np.int32))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        plan_ironing(np.zeros((100, 2)))
+    with pytest.raises(ValueError, match="at least|points"):
+        plan_ironing(np.zeros((0, 3)))
