@@ -47,7 +47,7 @@ class IroningSceneConfig:
     """Physics, geometry and sensing of the ironing scene (SI units)."""
 
     dt: float = 1.0 / 480.0
-    iron_dt: float = 1.0 / 960.0  # while the iron moves: at 1/480 s the cloth exploded under it at ~6 N
+    iron_dt: float = 1.0 / 960.0  # while the iron moves: at 1/480 s the cloth exploded under it at ~6 N (exploratory)
     mass_per_m2: float = 0.45  # kg/m^2
     stiffness: float = 120.0
     bending: float = 0.4
