@@ -62,3 +62,34 @@ def test_bad_scenes_raise():
         plan_ironing(np.zeros((100, 2)))
     with pytest.raises(ValueError, match="at least|points"):
         plan_ironing(np.zeros((0, 3)))
+
+
+def test_board_is_found_behind_more_vertical_planes_than_the_first_four():
+    # three walls larger than the visible board (legs, cloth hanging from its edge): RANSAC
+    # takes the floor and the walls first; the board must still be found, not the floor
+    pts, cols, _, garment_truth = scene()
+    rng = np.random.default_rng(1)
+    walls = []
+    for x0 in (-0.9, 0.0, 0.9):
+        wy, wz = np.meshgrid(np.arange(-1.0, 1.0, 0.005), np.arange(0.0, 0.8, 0.005))
+        walls.append(np.c_[np.full(wy.size, x0 + 0.05), wy.ravel(), wz.ravel()])
+    fx, fy = np.meshgrid(np.arange(-1.0, 1.0, 0.004), np.arange(-1.0, 1.0, 0.004))
+    walls.append(np.c_[fx.ravel(), fy.ravel(), np.zeros(fx.size)])  # a floor denser than the walls, as a scan's is
+    w = np.vstack(walls) + rng.normal(0, 0.0003, (sum(len(a) for a in walls), 3))
+    plan = plan_ironing(np.vstack([pts, w]), np.vstack([cols, np.full((len(w), 3), 120, np.uint8)]))
+    assert plan.segmentation.board.offset == pytest.approx(-0.9, abs=0.01)
+    g = plan.segmentation.garment[: len(pts)]
+    assert (g & garment_truth).sum() / (g | garment_truth).sum() > 0.9
+
+
+def test_a_floor_in_two_layers_is_not_taken_for_the_board():
+    # a scan's noisy floor came as two planes a few millimetres apart (an ironing rescan):
+    # the board is the largest plane well above the lowest one, not the floor's larger layer
+    pts, cols, _, garment_truth = scene()
+    fx, fy = np.meshgrid(np.arange(-1.0, 1.0, 0.004), np.arange(-1.0, 1.0, 0.004))
+    layers = [np.c_[fx.ravel(), fy.ravel(), np.full(fx.size, z)] for z in (0.0, -0.005)]
+    floor = np.vstack(layers) + np.random.default_rng(2).normal(0, 0.0003, (2 * fx.size, 3))
+    plan = plan_ironing(np.vstack([pts, floor]), np.vstack([cols, np.full((len(floor), 3), 90, np.uint8)]))
+    assert plan.segmentation.board.offset == pytest.approx(-0.9, abs=0.01)
+    g = plan.segmentation.garment[: len(pts)]
+    assert (g & garment_truth).sum() / (g | garment_truth).sum() > 0.9

@@ -7,8 +7,12 @@ Input: an (N, 3) cloud in metres in a frame whose ``up`` direction points away f
 1. RANSAC planes, one after another on what is left (scikit-image `ransac`, a voxelised cloud):
    horizontal ones (normal within 25 degrees of ``up``) and vertical ones. The ground is the
    lowest horizontal plane, the board top the largest other one (the garment's flat parts are
-   planes a few millimetres above it); vertical planes (the board's legs, cloth hanging from
-   its edge) are dropped. The inlier threshold (2 mm) stays below the
+   planes a few millimetres above it), at least ``GROUND_GAP`` above the ground (a scan's floor
+   came as two planes 2 mm apart after an ironing pass, and the larger one was taken for the
+   board); vertical planes (the board's legs, cloth hanging from
+   its edge) are dropped. The search takes ``MAX_PLANES`` planes, and goes on (up to
+   ``MAX_PLANES_HARD``) while fewer than two horizontal ones were found (more vertical planes than
+   expected, legs and cloth hanging from the board, could fill the first four). The inlier threshold (2 mm) stays below the
    garment's thickness: a larger one let RANSAC take the garment's flat part for the board
    when the garment had more points than the visible board.
 2. Distance filtering: points from ``-threshold`` to ``max_height`` above the board plane and
@@ -33,6 +37,8 @@ THRESHOLD = 0.002  # m
 VOXEL = 0.005  # m, for RANSAC
 HORIZONTAL_DEG = 25.0
 MAX_PLANES = 4
+GROUND_GAP = 0.05  # m: horizontal planes this close to the lowest one are the ground too
+MAX_PLANES_HARD = 8  # keep searching up to this many while fewer than two horizontal planes were found
 MIN_PLANE_POINTS = 200  # voxels
 MAX_HEIGHT = 0.1  # m above the board
 CLUSTER_TOLERANCE = 0.015
@@ -70,8 +76,8 @@ def segment_board(points: np.ndarray, colors: np.ndarray | None = None, up: np.n
     vox = pts[first]
     remaining = np.ones(len(vox), bool)
     horizontal: list[tuple[Plane, np.ndarray]] = []
-    for k in range(MAX_PLANES):
-        if remaining.sum() < MIN_PLANE_POINTS:
+    for k in range(MAX_PLANES_HARD):
+        if remaining.sum() < MIN_PLANE_POINTS or (k >= MAX_PLANES and len(horizontal) >= 2):
             break
         try:
             plane, inl = fit_plane(vox[remaining], THRESHOLD, max_trials=300, seed=seed + k)
@@ -87,11 +93,15 @@ def segment_board(points: np.ndarray, colors: np.ndarray | None = None, up: np.n
     if not horizontal:
         raise ValueError("no horizontal plane found: expected an ironing board (and floor) in the cloud")
     heights = [float(-p.offset) for p, _ in horizontal]  # n . x + d = 0 with n ~ up: height ~ -d
-    order = [int(k) for k in np.argsort(heights)]
-    ground = horizontal[order[0]][0] if len(horizontal) > 1 else None
-    # the board is the largest of the other horizontal planes: the garment's flat parts form
-    # planes too, a few millimetres above the board, so "the highest" would be the garment
-    rest = order[1:] if len(order) > 1 else order
+    lowest = int(np.argmin(heights))
+    # the board is the largest horizontal plane well above the lowest one (the ground): the
+    # garment's flat parts form planes too, a few millimetres above the board, so "the highest"
+    # would be the garment; and a noisy floor can come as two planes millimetres apart, so
+    # "any plane but the lowest" took the floor's main layer for the board
+    rest = [k for k, h in enumerate(heights) if h > heights[lowest] + GROUND_GAP]
+    ground = horizontal[lowest][0] if rest else None
+    if not rest:
+        rest = list(range(len(horizontal)))
     board, board_vox = horizontal[max(rest, key=lambda k: len(horizontal[k][1]))]
     board_points = np.isin(inverse, board_vox) & (np.abs(board.distance(pts)) <= THRESHOLD)
     d = board.distance(pts)
