@@ -26,6 +26,12 @@ def compose_synth(overrides: list[str] | None = None) -> DictConfig:
         return compose(config_name="synth", overrides=overrides or [])
 
 
+def compose_evaluate(task: str, out, *overrides: str) -> DictConfig:
+    """The real evaluate config for ``task`` writing to ``out``, with test name and label."""
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
+        return compose(config_name="evaluate", overrides=[f"task={task}", f"out={out}", "name=t", "label=test", *overrides])
+
+
 def run_synth(args: list[str], check: bool = True, **kw) -> subprocess.CompletedProcess:
     """`python -m synth ARGS` in a subprocess, from the repository root."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))

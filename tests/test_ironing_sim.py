@@ -104,12 +104,9 @@ def test_jsi_calibration_and_table_from_rows():
 
 
 def _evaluate(tmp_path, *overrides):
-    from conftest import CONFIGS
-    from hydra import compose, initialize_config_dir
+    from conftest import compose_evaluate
 
-    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
-        cfg = compose(config_name="evaluate", overrides=["task=iron", f"out={tmp_path}", "name=t", "label=test", *overrides])
-    return harness.run(cfg)
+    return harness.run(compose_evaluate("iron", tmp_path, *overrides))
 
 
 def test_harness_rejects_bad_settings_before_running(tmp_path):

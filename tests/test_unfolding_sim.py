@@ -77,14 +77,11 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
 
 
 def _evaluate(tmp_path, *overrides):
-    from conftest import CONFIGS
-    from hydra import compose, initialize_config_dir
+    from conftest import compose_evaluate
 
-    with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
-        cfg = compose(config_name="evaluate", overrides=["task=unfold", f"out={tmp_path}", "name=t", "label=test", *overrides])
     from evaluation import unfolding
 
-    return unfolding.run(cfg)
+    return unfolding.run(compose_evaluate("unfold", tmp_path, *overrides))
 
 
 def test_harness_rejects_unknown_categories_variants_and_methods(tmp_path):
