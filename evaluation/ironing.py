@@ -19,10 +19,12 @@ perception trials.
 Table 7.6 and figure 7.10 (``ironing`` trials): scan -> `plan_ironing` -> the controller
 (`pipelines.iron.IroningController`, target -20 N, K_f = 0.005 m/N) drives the simulated iron
 along the waypoints -> settle -> rescan, until the plan finds no path, the wrinkleness is zero,
-or ``max_iterations``. Recorded per iteration: wrinkleness (eq. 7.7), the ground-truth wrinkle
-share and the wrinkle's height (highest node above the flat garment), perception and
-simulation times, the measured pressing force, and how often the sole touched the board
-itself (i.e. went through the cloth). A flat panel (no wrinkle) gives the wrinkleness floor.
+``max_iterations``, or the iron has dragged more than ``OFF_BOARD_LIMIT`` of the garment's
+nodes beyond the board's outline (the trial's ``stop`` says which). Recorded per iteration:
+wrinkleness (eq. 7.7), the ground-truth wrinkle share and the wrinkle's height (highest node
+above the flat garment), the share of nodes off the board, perception and simulation times,
+the measured pressing force, and how often the sole touched the board itself (i.e. went
+through the cloth). A flat panel (no wrinkle) gives the wrinkleness floor.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ THESIS_TABLE_7_6 = {"iterations": [2, 2, 2, 2, 2], "seconds_per_iteration": [71.
                     "note": "every trial reached zero wrinkleness in 2 iterations (real garments, robot, -60 IU force threshold)"}
 KINDS = ("perception", "calibration", "ironing", "flat")
 RSD_THRESHOLD = 0.05  # m
+#: An ironing trial stops when more than this share of the garment's nodes lies beyond the
+#: board's outline: a garment pushed off the board is a failed trial, not one to iron again.
+OFF_BOARD_LIMIT = 0.1
 #: The calibration grids: WiLD bands (low, high) in steps of 0.05, RSD r_min thresholds (m).
 GRID = np.round(np.arange(0.0, 1.0001, 0.05), 2)
 BANDS = [(float(lo), float(hi)) for lo in GRID for hi in GRID if hi > lo]
@@ -153,7 +158,7 @@ def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int
                   band=BAND) -> dict:  # fmt: skip
     """Table 7.6: scan, plan, iron, until no path, zero wrinkleness or ``max_iterations``."""
     world, rng = _world(spec, scene)
-    its = []
+    its, stop = [], "iteration limit"
     try:
         for it in range(max_iterations + 1):
             t0 = time.perf_counter()
@@ -162,10 +167,17 @@ def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int
             t_perc = time.perf_counter() - t0
             g = plan.segmentation.garment
             row = {"iteration": it, "wrinkleness": plan.wrinkleness, "truth_share": float(scan.wrinkle[g].mean()) if g.any() else 0.0,
-                   "wrinkle_height_m": world.wrinkle_height(), "perception_s": t_perc, "waypoints": int(len(plan.waypoints)),
+                   "wrinkle_height_m": world.wrinkle_height(), "off_board_share": world.off_board_share(),
+                   "perception_s": t_perc, "waypoints": int(len(plan.waypoints)),
                    "jsi_plan": jsi(plan.wrinkle_mask, scan.wrinkle)}  # fmt: skip
             its.append(row)
-            if it == max_iterations or len(plan.waypoints) == 0 or plan.wrinkleness == 0:
+            if row["off_board_share"] > OFF_BOARD_LIMIT:
+                stop = "garment off the board"
+            elif len(plan.waypoints) == 0:
+                stop = "no path"
+            elif plan.wrinkleness == 0:
+                stop = "zero wrinkleness"
+            if it == max_iterations or stop != "iteration limit":
                 break
             ctl = IroningController(plan.waypoints, controller)
             t0 = time.perf_counter()
@@ -175,10 +187,10 @@ def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int
             row["path_length_m"] = float(np.linalg.norm(np.diff(plan.waypoints, axis=0), axis=1).sum())
         err = ""
     except PhysicsFailure as e:
-        err = f"PhysicsFailure: {e}"
+        err, stop = f"PhysicsFailure: {e}", "physics failure"
     finally:
         world.close()
-    return {"spec": asdict(spec), "iterations": its, "error": err}
+    return {"spec": asdict(spec), "iterations": its, "stop": stop, "error": err}
 
 
 def _run_one(args) -> dict:
@@ -311,17 +323,20 @@ def _md_7_5(tab: dict, cal: dict) -> str:
 
 def _md_7_6(rows: list[dict], flat: dict | None) -> str:
     lines = ["| trial | wrinkles | iteration | wrinkleness | GT wrinkle share | wrinkle height cm | perception s | ironing wall s | "
-             "simulated s | force N (mean +- std) | sole on board % |", "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "simulated s | force N (mean +- std) | sole on board % | garment off board % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
         for i in r.get("iterations", []):
             ir = i.get("ironing")
             f = f"{ir['force_mean_N']:.1f} +- {ir['force_std_N']:.1f}" if ir and ir["force_mean_N"] is not None else ""
             sob = f"{100 * ir['sole_on_board_share']:.0f}" if ir and ir["sole_on_board_share"] is not None else ""
+            off = f"{100 * i['off_board_share']:.1f}" if "off_board_share" in i else ""
             lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | {i['iteration']} | {i['wrinkleness']:.3f} | "
                          f"{i['truth_share']:.3f} | {100 * i['wrinkle_height_m']:.2f} | {i['perception_s']:.1f} | "
-                         f"{i.get('ironing_s', 0):.0f} | {ir['sim_s'] if ir else 0:.1f} | {f} | {sob} |")  # fmt: skip
-        if r["error"]:
-            lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | - | {r['error']} | | | | | | | |")
+                         f"{i.get('ironing_s', 0):.0f} | {ir['sim_s'] if ir else 0:.1f} | {f} | {sob} | {off} |")  # fmt: skip
+        stop = r["error"] or r.get("stop", "")
+        if stop:
+            lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | stop | {stop} | | | | | | | | |")
     if flat and not flat["error"]:
         lines.append(f"\nFlat panel (no wrinkle): wrinkleness {flat['plan_wrinkleness']:.3f} (the metric's floor with min-max "
                      f"normalisation), ground-truth wrinkle points {flat['truth_points']}.")  # fmt: skip

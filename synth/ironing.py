@@ -314,6 +314,11 @@ class IroningWorld(ClothWorld):
 
         return MplPath(self.board_outline()).contains_points(x[:, :2])
 
+    def off_board_share(self) -> float:
+        """Share of the garment's nodes outside the board top's outline (x, y): the panel starts
+        wholly on the board, so this grows when the iron drags it over an edge."""
+        return float(1.0 - self._on_board(self.nodes()).mean())
+
     def settle(self, seconds: float | None = None) -> None:
         self.step(int(round((self.cfg.settle_s if seconds is None else seconds) / self.cfg.dt)))
 

@@ -73,6 +73,24 @@ def test_the_board_outline_is_convex_with_a_nose():
     assert np.abs(tip[:, 1]).max() < cfg.board_width / 2  # narrower at the nose
 
 
+def test_off_board_share_counts_the_nodes_beyond_the_outline(world, monkeypatch):
+    assert world.off_board_share() < 0.01  # laid on the board (a corner node may overhang its edge)
+    x = world.nodes()
+    shifted = x + [0.0, world.cfg.board_width, 0.0]  # every node beyond the +y edge
+    monkeypatch.setattr(world, "nodes", lambda: np.vstack([x, shifted]))
+    assert world.off_board_share() == pytest.approx(0.5)
+
+
+def test_table_7_6_names_why_each_trial_stopped():
+    it = {"iteration": 0, "wrinkleness": 0.2, "truth_share": 0.1, "wrinkle_height_m": 0.02, "perception_s": 4.0,
+          "off_board_share": 0.25}  # fmt: skip
+    rows = [{"spec": {"index": 0, "wrinkles": 1}, "iterations": [it], "stop": "garment off the board", "error": ""},
+            {"spec": {"index": 1, "wrinkles": 2}, "iterations": [], "stop": "physics failure", "error": "PhysicsFailure: x"}]  # fmt: skip
+    md = harness._md_7_6(rows, None)
+    assert "| 0 | 1 | stop | garment off the board |" in md and "| 1 | 2 | stop | PhysicsFailure: x |" in md
+    assert "| 25.0 |" in md  # the off-board share, in %
+
+
 def test_jsi_calibration_and_table_from_rows():
     assert harness.jsi(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool)) == pytest.approx(1 / 3)
     assert harness.jsi(np.zeros(3, bool), np.zeros(3, bool)) == 1.0
@@ -129,6 +147,8 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     assert m["table_7_5"]["trials"] == 1 and len(m["table_7_6"]["calibrated"][0]["iterations"]) == 2
     it = m["table_7_6"]["calibrated"][0]["iterations"][0]
     assert it["ironing"]["completed"] and it["ironing"]["force_mean_N"] == pytest.approx(-20, abs=5)
+    assert it["off_board_share"] < harness.OFF_BOARD_LIMIT
+    assert m["table_7_6"]["calibrated"][0]["stop"] in {"iteration limit", "no path", "zero wrinkleness"}
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
