@@ -93,13 +93,48 @@ def trajectory_errors(pred: np.ndarray, truth: np.ndarray) -> dict:
     return {"mse": (err**2).sum(-1).mean(0).tolist(), "mae": np.abs(err).mean(0).tolist(), "mae_std": np.abs(err).std(0).tolist()}
 
 
+#: Bands of |grasp y| (m, along the rack) for `errors_by_reach`: p0's sigma_y is 0.4 m and the
+#: rack spans about y -0.54..0.50 m, so the outer bands hold cloths past the rack's ends.
+REACH_EDGES = (0.0, 0.3, 0.6, 0.9, np.inf)
+
+
+def errors_by_reach(pred: np.ndarray, truth: np.ndarray, grasp: np.ndarray, in_view: np.ndarray,
+                    edges=REACH_EDGES) -> list[dict]:  # fmt: skip
+    """The trajectory errors split by how far along the rack the cloth was held: ``pred``,
+    ``truth`` (N, T, 3) m, ``grasp`` (N, 3) m (world frame), ``in_view`` (N,) bool (the CoM at
+    release projects inside the image). Per band of |grasp y| (``y_to`` None: unbounded): the
+    example count, the share in view, and per-axis MAE (m) at release and at the last step."""
+    reach = np.abs(np.asarray(grasp)[:, 1])
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (reach >= lo) & (reach < hi)
+        e = np.abs(pred[m] - truth[m])
+        out.append({"y_from": float(lo), "y_to": float(hi) if np.isfinite(hi) else None, "examples": int(m.sum()),
+                    "in_view": float(in_view[m].mean()) if m.any() else None,
+                    "mae_release": e[:, 0].mean(0).tolist() if m.any() else None,
+                    "mae_last": e[:, -1].mean(0).tolist() if m.any() else None})  # fmt: skip
+    return out
+
+
 def evaluate_trajectory(predictor: HangPredictor, data: Path) -> dict:
+    """Errors per step on the test split, and split by the grasp's reach along the rack."""
+    from pipelines.geometry import Intrinsics, project
+
     rows = load_split(data)["test"]
     preds, truths = [], []
     for _, depth, traj, _ in _batches(data, rows):
         preds.append(predictor.predict(depth))
         truths.append(traj)
-    return trajectory_errors(np.concatenate(preds), np.concatenate(truths))
+    pred, truth = np.concatenate(preds), np.concatenate(truths)
+    with h5py.File(data, "r") as f:
+        grasp = f["grasp_position"][rows.tolist()]
+        intr = Intrinsics(*f.attrs["camera_intrinsics"][:4], *(int(v) for v in f.attrs["camera_intrinsics"][4:6]))
+        pose = np.asarray(f.attrs["camera_pose"], float)
+    uvz = project(truth[:, 0], pose, intr)
+    in_view = (uvz[:, 2] > 0) & (uvz[:, 0] >= 0) & (uvz[:, 0] < intr.width) & (uvz[:, 1] >= 0) & (uvz[:, 1] < intr.height)
+    out = trajectory_errors(pred, truth)
+    out["by_grasp_y"] = errors_by_reach(pred, truth, grasp, in_view)
+    return out
 
 
 def evaluate_regression(ckpts: dict[int, str], data: Path) -> dict:
@@ -203,6 +238,7 @@ def run(cfg) -> Path:
         body = "<p><img src='mse_vs_time.png'> <img src='mae_vs_time.png'></p>"
         if traj:
             body += f"<p>trajectory model: MSE at step 0 {traj['mse'][0]:.5f} m^2, at step 50 {traj['mse'][-1]:.5f} m^2</p>"
+            body += report.reach_table(traj["by_grasp_y"])
         if rows:
             body += f"<table border=1 cellpadding=4><tr><th>step</th><th>MSE per-step model (m^2)</th></tr>{rows}</table>"
         sections.append(("Regression: error against time (thesis figs. 7.2, 7.3)", body))

@@ -80,6 +80,21 @@ def class_table(rows: list[tuple[str, dict]]) -> str:
     return f"<table border=1 cellpadding=4>{head}{''.join(body)}</table>"
 
 
+def reach_table(bands: list[dict]) -> str:
+    """HTML table of `evaluation.hanging.errors_by_reach` (MAE in cm)."""
+    head = ("<tr><th>|grasp y| (m)</th><th>examples</th><th>CoM in view at release</th>"
+            "<th>MAE x, y, z at release (cm)</th><th>MAE x, y, z at the last step (cm)</th></tr>")  # fmt: skip
+    body = []
+    for b in bands:
+        rng = f"{b['y_from']:.1f}-{b['y_to']:.1f}" if b["y_to"] is not None else f">= {b['y_from']:.1f}"
+        if not b["examples"]:
+            body.append(f"<tr><td>{rng}</td><td>0</td><td></td><td></td><td></td></tr>")
+            continue
+        mae = [", ".join(f"{100 * v:.1f}" for v in b[k]) for k in ("mae_release", "mae_last")]
+        body.append(f"<tr><td>{rng}</td><td>{b['examples']}</td><td>{b['in_view']:.0%}</td><td>{mae[0]}</td><td>{mae[1]}</td></tr>")
+    return f"<p>By how far along the rack the cloth was held:</p><table border=1 cellpadding=4>{head}{''.join(body)}</table>"
+
+
 def write_html(out: Path, title: str, label: str, sections: list[tuple[str, str]]) -> Path:
     parts = [f"<html><head><meta charset='utf-8'><title>{html.escape(title)}</title></head><body>",
              f"<h1>{html.escape(title)}</h1><p><b>{html.escape(label)}</b></p>"]  # fmt: skip

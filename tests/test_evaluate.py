@@ -45,6 +45,23 @@ def test_trajectory_errors_per_step_and_axis():
     assert np.isclose(e["mae"][10][2], 0.2) and np.isclose(e["mae_std"][10][2], 0.1)
 
 
+def test_errors_by_reach_split_by_the_grasp_along_the_rack():
+    from evaluation.hanging import errors_by_reach
+    from evaluation.report import reach_table
+
+    truth = np.zeros((3, 51, 3))
+    pred = np.zeros((3, 51, 3))
+    pred[2, 0, 1], pred[2, -1, 2] = 0.5, 0.2  # the far cloth: 50 cm off in y at release
+    grasp = np.array([[0, 0.1, 1.5], [0, -0.2, 1.5], [0, -1.2, 1.5]])
+    bands = errors_by_reach(pred, truth, grasp, np.array([True, True, False]))
+    assert [b["examples"] for b in bands] == [2, 0, 0, 1] and bands[-1]["y_to"] is None
+    assert bands[0]["mae_release"] == [0, 0, 0] and bands[0]["in_view"] == 1.0
+    assert np.allclose(bands[3]["mae_release"], [0, 0.5, 0]) and np.allclose(bands[3]["mae_last"], [0, 0, 0.2])
+    assert bands[3]["in_view"] == 0.0 and bands[1]["mae_release"] is None
+    html = reach_table(bands)
+    assert "<td>>= 0.9</td><td>1</td><td>0%</td><td>0.0, 50.0, 0.0</td>" in html
+
+
 def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
     ckpts = {}
     for head in ("classification", "trajectory", "regression"):
@@ -65,6 +82,7 @@ def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
     assert 0.05 <= m["classification"]["tuned_threshold"] <= 0.95 and "test_tuned" in m["classification"]
     assert m["thesis"]["table_7_1"]["hanged"]["f1"] == 0.39
     assert len(m["trajectory"]["mse"]) == 51
+    assert sum(b["examples"] for b in m["trajectory"]["by_grasp_y"]) == m["classification"]["num_test"]
     assert set(m["regression_per_step"]) == {"25"} and m["regression_per_step"]["25"]["mse"] > 0
     assert 0 <= m["release"]["random"] <= m["release"]["oracle"] <= 1 and 0 <= m["release"]["model"] <= m["release"]["oracle"]
     page = (out / "index.html").read_text()
