@@ -128,7 +128,7 @@ def evaluate_trajectory(predictor: HangPredictor, data: Path) -> dict:
     pred, truth = np.concatenate(preds), np.concatenate(truths)
     with h5py.File(data, "r") as f:
         grasp = f["grasp_position"][rows.tolist()]
-        intr = Intrinsics(*f.attrs["camera_intrinsics"][:4], *(int(v) for v in f.attrs["camera_intrinsics"][4:6]))
+        intr = Intrinsics.from_array(f.attrs["camera_intrinsics"])
         pose = np.asarray(f.attrs["camera_pose"], float)
     uvz = project(truth[:, 0], pose, intr)
     in_view = (uvz[:, 2] > 0) & (uvz[:, 0] >= 0) & (uvz[:, 0] < intr.width) & (uvz[:, 1] >= 0) & (uvz[:, 1] < intr.height)

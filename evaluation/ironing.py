@@ -156,7 +156,8 @@ def masks_jsi(garment: np.ndarray, truth: np.ndarray, values: dict, band, rsd_th
 
 def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int, controller: ControllerConfig,
                   band=BAND) -> dict:  # fmt: skip
-    """Table 7.6: scan, plan, iron, until no path, zero wrinkleness or ``max_iterations``."""
+    """Table 7.6: scan, plan, iron, until no path, zero wrinkleness, ``max_iterations`` or the
+    garment pushed off the board (``OFF_BOARD_LIMIT``); the row's ``stop`` says which."""
     world, rng = _world(spec, scene)
     its, stop = [], "iteration limit"
     try:

@@ -32,6 +32,16 @@ class Intrinsics:
         """(fx, fy, cx, cy, width, height) as float64, the order of the HDF5 attribute."""
         return np.array([self.fx, self.fy, self.cx, self.cy, self.width, self.height], float)
 
+    @classmethod
+    def from_array(cls, a) -> Intrinsics:
+        """The inverse of `as_array`: (fx, fy, cx, cy, width, height), e.g. a file's
+        ``camera_intrinsics`` attribute."""
+        v = np.asarray(a, float)
+        if v.shape != (6,):
+            raise ValueError(f"intrinsics must be (fx, fy, cx, cy, width, height), 6 values; got shape {v.shape}")
+        fx, fy, cx, cy, w, h = (float(x) for x in v)
+        return cls(fx, fy, cx, cy, int(w), int(h))
+
     def matrix(self) -> np.ndarray:
         """The 3x3 camera matrix K."""
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])

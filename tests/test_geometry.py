@@ -47,3 +47,11 @@ def test_backproject_inverts_project():
     uvz = project((POSE[:3, :3] @ pts.reshape(-1, 3).T).T + POSE[:3, 3], POSE, INTR)
     v, u = np.mgrid[0:240, 0:320]
     assert np.allclose(uvz[:, 0], u.ravel()) and np.allclose(uvz[:, 1], v.ravel()) and np.allclose(uvz[:, 2], 1.7)
+
+
+def test_intrinsics_round_trip_through_the_file_attribute_order():
+    intr = Intrinsics(288.6, 288.6, 160.0, 120.0, 320, 240)
+    back = Intrinsics.from_array(intr.as_array())
+    assert back == intr and isinstance(back.width, int)
+    with pytest.raises(ValueError, match="6 values; got shape"):
+        Intrinsics.from_array([1.0, 2.0, 3.0])
