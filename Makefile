@@ -4,13 +4,17 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WORKERS ?= 2
+NEED_KB := 7000000
 
 .PHONY: install test demo synth train report export lint bench
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/pip install -q torch==2.14.1 torchvision==0.29.1
-	$(BIN)/pip install -q -e '.[dev]'
+	@# torch 2.14.1 is a CUDA build: with its NVIDIA libraries and triton the venv takes 6.6 GB.
+	@$(BIN)/python -c "import torch" 2>/dev/null || { avail=$$(df -Pk $(VENV) | awk 'NR==2 {print $$4}'); \
+		test "$$avail" -ge $(NEED_KB) || { echo "make install: .venv needs about 7 GB free (torch 2.14.1 with its CUDA libraries is 6.6 GB installed); df reports $$((avail / 1024)) MB free on $$(df -P $(VENV) | awk 'NR==2 {print $$6}')" >&2; exit 1; }; }
+	$(BIN)/pip install -q --no-cache-dir torch==2.14.1 torchvision==0.29.1
+	$(BIN)/pip install -q --no-cache-dir -e '.[dev]'
 	touch $(STAMP)
 
 install: $(STAMP)
