@@ -134,8 +134,10 @@ def draw_trial(rng: np.random.Generator, wrinkles: int, cfg: IroningSceneConfig 
     colour = tuple(int(v) for v in hsv_to_rgb(hsv))
     out: list[Wrinkle] = []
     for k in range(wrinkles):
+        # the free orientation (along or across the panel) is drawn for two wrinkles too, which
+        # then lie across it: dropping the draw would change every recorded trial's stream
         ang = float(rng.uniform(-0.5, 0.5) + (np.pi / 2 if rng.random() < 0.5 else 0.0))
-        if wrinkles == 2:  # one on each half of the panel along its width
+        if wrinkles == 2:  # one on each half of the panel along its width, both across it
             cx = (-0.25 if k == 0 else 0.25) * w + float(rng.uniform(-0.03, 0.03))
             ang = float(np.pi / 2 + rng.uniform(-0.4, 0.4))
         else:
