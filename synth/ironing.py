@@ -62,7 +62,12 @@ class IroningSceneConfig:
     board_length: float = 1.2
     board_width: float = 0.38
     nose_length: float = 0.35
-    board_thickness: float = 0.03
+    board_thickness: float = 0.03  # the board as rendered
+    # the board's collision hull reaches this far below its top: a node pushed into a 3 cm slab
+    # was pushed out of its bottom face (trial 4 of table 7.6: cloth draped over the edge fell
+    # through the board and exploded when the time step went back to dt after a pass)
+    board_collision_depth: float = 0.12
+    board_tunnel_tolerance: float = 0.01  # m below the top: deeper garment nodes inside the board are a failure
     board_colour: tuple[int, int, int] = (170, 180, 200)
     floor_colour: tuple[int, int, int] = (90, 85, 80)
     board_friction: float = 0.8
@@ -191,28 +196,32 @@ class IroningWorld(ClothWorld):
 
     def _build_board(self) -> None:
         pb, c, cfg = self.pb, self.cid, self.cfg
-        poly = self.board_outline()
-        n = len(poly)
-        top, bot = cfg.board_height, cfg.board_height - cfg.board_thickness
-        verts = [(x, y, top) for x, y in poly] + [(x, y, bot) for x, y in poly]
-        faces = [(0, k, k + 1) for k in range(1, n - 1)] + [(n, n + k + 1, n + k) for k in range(1, n - 1)]
-        faces += [f for k in range(n) for f in ((k, n + k, n + (k + 1) % n), (k, n + (k + 1) % n, (k + 1) % n))]
-        obj = self.tmp / "board.obj"
-        text = "".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in verts)
-        obj.write_text(text + "".join(f"f {a + 1} {b + 1} {d + 1}\n" for a, b, d in faces))
-        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj), physicsClientId=c)  # convex hull
-        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(obj), rgbaColor=_rgba(cfg.board_colour), physicsClientId=c)
+        hull, slab = self._board_obj(cfg.board_collision_depth), self._board_obj(cfg.board_thickness)
+        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(hull), physicsClientId=c)  # convex hull
+        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(slab), rgbaColor=_rgba(cfg.board_colour), physicsClientId=c)
         self.board = pb.createMultiBody(0, col, vis, physicsClientId=c)
         pb.changeDynamics(self.board, -1, lateralFriction=cfg.board_friction, physicsClientId=c)
         # crossed legs (the vertical-ish planes the segmentation drops), 2 cm thick
         self.legs = []
-        h = bot
+        h = cfg.board_height - cfg.board_thickness  # legs up to the rendered board
         for sign in (-1, 1):
             half = [0.015, cfg.board_width * 0.4, np.hypot(h, 0.5 * h) / 2]
             col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
             vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.5, 0.5, 0.55, 1], physicsClientId=c)
             orn = pb.getQuaternionFromEuler([0, sign * np.arctan2(0.5 * h, h), 0])
             self.legs.append(pb.createMultiBody(0, col, vis, basePosition=[-0.1, 0, h / 2], baseOrientation=orn, physicsClientId=c))
+
+    def _board_obj(self, depth: float):
+        """An OBJ file of the board top's outline extruded ``depth`` m downwards."""
+        poly, top = self.board_outline(), self.cfg.board_height
+        n = len(poly)
+        verts = [(x, y, top) for x, y in poly] + [(x, y, top - depth) for x, y in poly]
+        faces = [(0, k, k + 1) for k in range(1, n - 1)] + [(n, n + k + 1, n + k) for k in range(1, n - 1)]
+        faces += [f for k in range(n) for f in ((k, n + k, n + (k + 1) % n), (k, n + (k + 1) % n, (k + 1) % n))]
+        obj = self.tmp / f"board_{depth * 1000:.0f}mm.obj"
+        text = "".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in verts)
+        obj.write_text(text + "".join(f"f {a + 1} {b + 1} {d + 1}\n" for a, b, d in faces))
+        return obj
 
     def _build_garment(self) -> None:
         pb, c, cfg, t = self.pb, self.cid, self.cfg, self.trial
@@ -309,8 +318,12 @@ class IroningWorld(ClothWorld):
         x = self.nodes()
         if not np.all(np.isfinite(x)) or np.abs(x).max() > self.cfg.max_coordinate:
             raise PhysicsFailure("explosion", f"max |coordinate| {np.nanmax(np.abs(x)):.3g} m")
-        if x[:, 2].min() < self.cfg.board_height - 0.05 and self._on_board(x).all():
-            raise PhysicsFailure("through_board", f"cloth passed through the board (min z {x[:, 2].min():.3f} m)")
+        cfg = self.cfg
+        depth = cfg.board_height - x[:, 2]
+        inside = (depth > cfg.board_tunnel_tolerance) & (depth < cfg.board_collision_depth) & self._on_board(x)
+        if inside.any():
+            raise PhysicsFailure("through_board", f"{int(inside.sum())} garment nodes inside the board, the deepest "
+                                                  f"{depth[inside].max() * 100:.1f} cm below its top")  # fmt: skip
 
     def _on_board(self, x: np.ndarray) -> np.ndarray:
         from matplotlib.path import Path as MplPath

@@ -81,6 +81,25 @@ def test_off_board_share_counts_the_nodes_beyond_the_outline(world, monkeypatch)
     assert world.off_board_share() == pytest.approx(0.5)
 
 
+def test_the_board_collides_deeper_than_it_renders_and_nodes_inside_it_fail(world, monkeypatch):
+    from synth.writer import PhysicsFailure
+
+    cfg, pb = world.cfg, world.pb
+    lo, hi = pb.getAABB(world.board, physicsClientId=world.cid)
+    assert hi[2] == pytest.approx(cfg.board_height, abs=0.01)
+    assert lo[2] == pytest.approx(cfg.board_height - cfg.board_collision_depth, abs=0.01)  # not the 3 cm slab
+    x = world.nodes()
+    world.check()  # resting on the board: fine
+    sunk = x.copy()
+    sunk[0, 2] = cfg.board_height - 0.02  # one node 2 cm into the board
+    monkeypatch.setattr(world, "nodes", lambda: sunk)
+    with pytest.raises(PhysicsFailure, match="through_board: 1 garment nodes inside the board, the deepest 2.0 cm"):
+        world.check()
+    below = x + [0.0, world.cfg.board_width, -0.3]  # hanging beside the board, below its top: fine
+    monkeypatch.setattr(world, "nodes", lambda: below)
+    world.check()
+
+
 def test_table_7_6_names_why_each_trial_stopped():
     it = {"iteration": 0, "wrinkleness": 0.2, "truth_share": 0.1, "wrinkle_height_m": 0.02, "perception_s": 4.0,
           "off_board_share": 0.25}  # fmt: skip
