@@ -324,20 +324,22 @@ def _md_7_5(tab: dict, cal: dict) -> str:
 
 def _md_7_6(rows: list[dict], flat: dict | None) -> str:
     lines = ["| trial | wrinkles | iteration | wrinkleness | GT wrinkle share | wrinkle height cm | perception s | ironing wall s | "
-             "simulated s | force N (mean +- std) | sole on board % | garment off board % |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "simulated s | force N (mean +- std) | sole on board % | node into board mm | garment off board % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
         for i in r.get("iterations", []):
             ir = i.get("ironing")
             f = f"{ir['force_mean_N']:.1f} +- {ir['force_std_N']:.1f}" if ir and ir["force_mean_N"] is not None else ""
             sob = f"{100 * ir['sole_on_board_share']:.0f}" if ir and ir["sole_on_board_share"] is not None else ""
             off = f"{100 * i['off_board_share']:.1f}" if "off_board_share" in i else ""
+            dip = ir.get("deepest_node_below_top_m") if ir else None
+            dip = f"{1000 * dip:.1f}" if dip is not None else ""
             lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | {i['iteration']} | {i['wrinkleness']:.3f} | "
                          f"{i['truth_share']:.3f} | {100 * i['wrinkle_height_m']:.2f} | {i['perception_s']:.1f} | "
-                         f"{i.get('ironing_s', 0):.0f} | {ir['sim_s'] if ir else 0:.1f} | {f} | {sob} | {off} |")  # fmt: skip
+                         f"{i.get('ironing_s', 0):.0f} | {ir['sim_s'] if ir else 0:.1f} | {f} | {sob} | {dip} | {off} |")  # fmt: skip
         stop = r["error"] or r.get("stop", "")
         if stop:
-            lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | stop | {stop} | | | | | | | | |")
+            lines.append(f"| {r['spec']['index']} | {r['spec']['wrinkles']} | stop | {stop} | | | | | | | | | |")
     if flat and not flat["error"]:
         lines.append(f"\nFlat panel (no wrinkle): wrinkleness {flat['plan_wrinkleness']:.3f} (the metric's floor with min-max "
                      f"normalisation), ground-truth wrinkle points {flat['truth_points']}.")  # fmt: skip

@@ -67,7 +67,10 @@ class IroningSceneConfig:
     # was pushed out of its bottom face (trial 4 of table 7.6: cloth draped over the edge fell
     # through the board and exploded when the time step went back to dt after a pass)
     board_collision_depth: float = 0.12
-    board_tunnel_tolerance: float = 0.01  # m below the top: deeper garment nodes inside the board are a failure
+    # m below the top: a garment node deeper than the rendered board has gone through a real
+    # board (a failure); shallower ones are the contact's penetration under the pressed sole,
+    # which the deep hull pushes back up (1.1 cm seen at 20 N)
+    board_tunnel_tolerance: float = 0.03
     board_colour: tuple[int, int, int] = (170, 180, 200)
     floor_colour: tuple[int, int, int] = (90, 85, 80)
     board_friction: float = 0.8
@@ -354,7 +357,7 @@ class IroningWorld(ClothWorld):
         pb.setTimeStep(cfg.iron_dt, physicsClientId=c)
         start = np.asarray(controller.waypoints[0], float) + [0, 0, controller.config.approach_height]
         self.teleport(start + [0, 0, cfg.sole_half_extents[2]] - self.park)
-        forces, board_touch, periods = [], 0, 0
+        forces, board_touch, periods, deepest = [], 0, 0, -np.inf
         t_end = self.time + cfg.iron_timeout_s
         while controller.phase != "done" and self.time < t_end:
             f = self.iron_force()
@@ -365,6 +368,8 @@ class IroningWorld(ClothWorld):
             if controller.phase == "follow":
                 forces.append(float(f[2]))
                 board_touch += bool(pb.getContactPoints(self.iron, self.board, physicsClientId=c))
+                x = self.nodes()
+                deepest = max(deepest, float(cfg.board_height - x[self._on_board(x), 2].min(initial=np.inf)))
         self.teleport(self.PARK)
         pb.setTimeStep(cfg.dt, physicsClientId=c)
         fz = np.asarray(forces)
@@ -375,6 +380,7 @@ class IroningWorld(ClothWorld):
             "force_mean_N": float(fz.mean()) if len(fz) else None,
             "force_std_N": float(fz.std()) if len(fz) else None,
             "sole_on_board_share": float(board_touch / len(fz)) if len(fz) else None,
+            "deepest_node_below_top_m": deepest if len(fz) else None,  # > 0: pressed into the board
             "sim_s": float(periods * period),
         }
 

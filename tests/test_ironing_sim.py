@@ -91,9 +91,11 @@ def test_the_board_collides_deeper_than_it_renders_and_nodes_inside_it_fail(worl
     x = world.nodes()
     world.check()  # resting on the board: fine
     sunk = x.copy()
-    sunk[0, 2] = cfg.board_height - 0.02  # one node 2 cm into the board
+    sunk[0, 2] = cfg.board_height - 0.02  # 2 cm into the board: the contact's penetration under the sole
     monkeypatch.setattr(world, "nodes", lambda: sunk)
-    with pytest.raises(PhysicsFailure, match="through_board: 1 garment nodes inside the board, the deepest 2.0 cm"):
+    world.check()
+    sunk[0, 2] = cfg.board_height - 0.05  # deeper than the board is thick
+    with pytest.raises(PhysicsFailure, match="through_board: 1 garment nodes inside the board, the deepest 5.0 cm"):
         world.check()
     below = x + [0.0, world.cfg.board_width, -0.3]  # hanging beside the board, below its top: fine
     monkeypatch.setattr(world, "nodes", lambda: below)
@@ -102,12 +104,14 @@ def test_the_board_collides_deeper_than_it_renders_and_nodes_inside_it_fail(worl
 
 def test_table_7_6_names_why_each_trial_stopped():
     it = {"iteration": 0, "wrinkleness": 0.2, "truth_share": 0.1, "wrinkle_height_m": 0.02, "perception_s": 4.0,
-          "off_board_share": 0.25}  # fmt: skip
+          "off_board_share": 0.25, "ironing_s": 90.0,
+          "ironing": {"sim_s": 8.0, "force_mean_N": -19.5, "force_std_N": 2.0, "sole_on_board_share": 0.97,
+                      "deepest_node_below_top_m": 0.0042}}  # fmt: skip
     rows = [{"spec": {"index": 0, "wrinkles": 1}, "iterations": [it], "stop": "garment off the board", "error": ""},
             {"spec": {"index": 1, "wrinkles": 2}, "iterations": [], "stop": "physics failure", "error": "PhysicsFailure: x"}]  # fmt: skip
     md = harness._md_7_6(rows, None)
     assert "| 0 | 1 | stop | garment off the board |" in md and "| 1 | 2 | stop | PhysicsFailure: x |" in md
-    assert "| 25.0 |" in md  # the off-board share, in %
+    assert "| -19.5 +- 2.0 | 97 | 4.2 | 25.0 |" in md  # force, sole on board %, node depth mm, off-board share %
 
 
 def test_jsi_calibration_and_table_from_rows():
@@ -167,6 +171,7 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     it = m["table_7_6"]["calibrated"][0]["iterations"][0]
     assert it["ironing"]["completed"] and it["ironing"]["force_mean_N"] == pytest.approx(-20, abs=5)
     assert it["off_board_share"] < harness.OFF_BOARD_LIMIT
+    assert it["ironing"]["deepest_node_below_top_m"] < IroningSceneConfig().board_tunnel_tolerance
     assert m["table_7_6"]["calibrated"][0]["stop"] in {"iteration limit", "no path", "zero wrinkleness"}
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
