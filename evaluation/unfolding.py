@@ -51,6 +51,9 @@ VARIANTS = ("colour", "3d")
 METHODS = {
     "thesis": {"clustering": "watershed", "rule": "bumpiness", "pick": "extend"},
     "ours": {"clustering": "threshold", "rule": "steps", "pick": "farthest", "start": "centre"},
+    # ours with a stopping rule (an option, compared on the same trials): a highest region under
+    # 5% of the garment is a crumple, not a fold (the share chosen before running it)
+    "ours_stop": {"clustering": "threshold", "rule": "steps", "pick": "farthest", "start": "centre", "min_region_share": 0.05},
 }
 #: Thesis table 7.3 (5 trials x 6 categories) and 7.4 (20 trials x 5 categories), success (%).
 THESIS_TABLE_7_3 = {
@@ -91,6 +94,9 @@ class TrialResult:
     unfolded: bool = False
     actions: int = 0
     plan_reason: str = ""
+    #: per observation, what the robot saw: garment_area_m2, highest_region_share, layer_step_m
+    #: (absent when no region or step was found), unfolded, reason
+    observations: list[dict] = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
     error: str = ""
 
@@ -180,6 +186,8 @@ def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float 
                 plan, wfi, ts = observe(w, spec.variant, spec.method, noise)
                 for k, v in ts.items():
                     res.seconds[k] = res.seconds.get(k, 0.0) + v
+                seen = {k: plan.stages[k] for k in ("garment_area_m2", "highest_region_share", "layer_step_m") if k in plan.stages}
+                res.observations.append({**seen, "unfolded": plan.unfolded, "reason": plan.reason})
                 if a == 0:
                     wfm = _map_to_world(plan, wfi)
                     layers = w.layer_map(wfm, plan.mask.shape)
@@ -276,6 +284,40 @@ def stage_table(rows: list[dict], categories) -> dict[str, list[float | None]]:
             vals.append(round(100.0 * float(np.mean(ok)), 1) if ok else None)
         table[st] = vals
     return table
+
+
+def coverage_table(rows: list[dict], methods, variants) -> list[dict]:
+    """Coverage (top-view area over the flat garment's) per method and variant, means over the
+    trials without a physics failure: folded, after the first action (trials that acted), at the
+    end; mean actions; how many trials ended on the plan's "unfolded", on a refused off-table
+    place point, or on another error."""
+    out = []
+    for m in methods:
+        for v in variants:
+            sel = [r for r in rows if (r["spec"]["method"], r["spec"]["variant"]) == (m, v) and not r["error"].startswith("PhysicsFailure")]
+            if not sel:
+                continue
+            flat = np.array([r["coverage_flat"] for r in sel])
+            first = [r["coverage_after"][0] / r["coverage_flat"] for r in sel if r["coverage_after"]]
+            end = [(r["coverage_after"][-1] if r["coverage_after"] else r["coverage_folded"]) / r["coverage_flat"] for r in sel]
+            out.append({"method": m, "variant": v, "trials": len(sel),
+                        "folded": float(np.mean([r["coverage_folded"] for r in sel] / flat)),
+                        "after_first": float(np.mean(first)) if first else None, "end": float(np.mean(end)),
+                        "actions": float(np.mean([r["actions"] for r in sel])),
+                        "plan_unfolded": sum(1 for r in sel if r["plan_reason"] and "off the table" not in r["plan_reason"]),
+                        "off_table": sum(1 for r in sel if "off the table" in r["plan_reason"]),
+                        "other_errors": sum(1 for r in sel if r["error"])})  # fmt: skip
+    return out
+
+
+def _md_coverage(table: list[dict]) -> str:
+    lines = ["| method | variant | trials | coverage folded | after the 1st action | at the end | actions | plan said unfolded | "
+             "off-table refusals | other errors |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for t in table:
+        first = f"{t['after_first']:.2f}" if t["after_first"] is not None else ""
+        lines.append(f"| {t['method']} | {t['variant']} | {t['trials']} | {t['folded']:.2f} | {first} | {t['end']:.2f} | "
+                     f"{t['actions']:.1f} | {t['plan_unfolded']} | {t['off_table']} | {t['other_errors']} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def _html_table(title: str, ours: dict, thesis: dict | None, categories) -> str:
@@ -381,6 +423,12 @@ def run(cfg) -> Path:
                      f"<p>{len(first)} observations. Fold edge on the last scripted fold line: "
                      + ", ".join(f"{r} {v}%" for r, v in edge.items())
                      + ". Highest region on the folded part: " + ", ".join(f"{r} {v}%" for r, v in on_fold.items()) + "</p>"))  # fmt: skip
+    cov = coverage_table(rows, list(u.methods), list(u.variants))
+    metrics["coverage"] = cov
+    cov_md = _md_coverage(cov)
+    md.append("Coverage (top-view area / flat area, relative to the garment before folding), means over the trials "
+              "without a physics failure:\n\n" + cov_md)  # fmt: skip
+    sections.append(("Coverage", f"<pre>{html.escape(cov_md)}</pre>"))
     errors = [r for r in rows if r["error"]]
     metrics["errors"] = [(_key(TrialSpec(**r["spec"])), r["error"]) for r in errors]
     metrics["trials"] = len(rows)

@@ -41,6 +41,22 @@ def test_fold_edge_pick_and_place_on_a_folded_rectangle(rule):
     assert p.clusters.medians[p.clusters.highest] == pytest.approx(2 * LAYER, abs=1e-4)
 
 
+def test_min_region_share_treats_a_small_highest_region_as_a_crumple():
+    h = folded_map()
+    base = plan_unfold(h, rule="steps")
+    share = base.stages["highest_region_share"]
+    assert 0.05 < share < 0.9  # the flap, a part of the garment
+    same = plan_unfold(h, rule="steps", min_region_share=share / 2)
+    assert not same.unfolded and same.pick_px == base.pick_px and same.place_px == base.place_px
+    stop = plan_unfold(h, rule="steps", min_region_share=min(2 * share, 0.99))
+    assert stop.unfolded and stop.pick_px is None and "a crumple, treated as unfolded" in stop.reason
+    assert stop.stages["highest_region_share"] == pytest.approx(share)
+    assert stop.stages["garment_area_m2"] == pytest.approx(base.stages["garment_area_m2"])
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match=r"min_region_share must be None or in \[0, 1\)"):
+            plan_unfold(h, min_region_share=bad)
+
+
 def test_flat_garment_is_already_unfolded():
     h = np.zeros((100, 100), np.float32)
     h[20:80, 30:70] = LAYER

@@ -67,6 +67,8 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
         r.pop("seconds")
     assert a == b
     assert a["success"]["segmentation"] and a["coverage_folded"] < a["coverage_flat"]
+    assert len(a["observations"]) in (a["actions"], a["actions"] + 1)  # one per plan; none after the last action's success
+    assert a["observations"][0]["garment_area_m2"] > 0.05 and 0 < a["observations"][0]["highest_region_share"] < 1
     tab = stage_table([a], ["skirt"])
     assert set(tab) == {"trials", "physics failures (excluded)", "segmentation", "clustering", "pick_place", "unfolded"}
     assert tab["segmentation"] == [100.0, 100.0] and tab["physics failures (excluded)"] == [0, 0]
@@ -74,6 +76,22 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
     specs = trial_specs(["skirt", "polo"], 5, ["colour", "3d"], ["thesis", "ours"], 0)
     assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::8]] == [1, 1, 1, 2, 2]
     assert [s.category for s in specs[:8:4]] == ["skirt", "polo"]  # index-major: balanced when stopped early
+
+
+def test_coverage_table_means_over_the_valid_trials():
+    from evaluation.unfolding import _md_coverage, coverage_table
+
+    def row(method, folded, after, reason="", error=""):
+        return {"spec": {"method": method, "variant": "3d"}, "coverage_flat": 2.0, "coverage_folded": folded,
+                "coverage_after": after, "actions": len(after), "plan_reason": reason, "error": error}  # fmt: skip
+
+    rows = [row("ours", 1.2, [1.6, 1.4]), row("ours", 1.0, [], "place point [1.2, 0.0] m is off the table: action refused"),
+            row("ours", 1.0, [1.8], "no layer step: ..."), row("ours", 0.2, [], error="PhysicsFailure: explosion")]  # fmt: skip
+    (t,) = coverage_table(rows, ["ours", "thesis"], ["3d", "colour"])
+    assert t["trials"] == 3 and t["folded"] == pytest.approx((0.6 + 0.5 + 0.5) / 3)
+    assert t["after_first"] == pytest.approx((0.8 + 0.9) / 2) and t["end"] == pytest.approx((0.7 + 0.5 + 0.9) / 3)
+    assert (t["actions"], t["plan_unfolded"], t["off_table"], t["other_errors"]) == (1.0, 1, 1, 0)
+    assert "| ours | 3d | 3 | 0.53 | 0.85 | 0.70 | 1.0 | 1 | 1 | 0 |" in _md_coverage([t])
 
 
 def _evaluate(tmp_path, *overrides):
@@ -100,6 +118,8 @@ def test_harness_writes_the_tables_and_overlays_and_resumes(tmp_path):
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert page.exists() and (tmp_path / "overlays.png").exists()
     assert set(m["tables"]) == {"7.3/colour/thesis", "7.3/colour/ours", "7.3/3d/thesis", "7.3/3d/ours"}
+    assert [(t["method"], t["variant"]) for t in m["coverage"]] == [("thesis", "colour"), ("thesis", "3d"), ("ours", "colour"),
+                                                                     ("ours", "3d")]  # fmt: skip
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     assert len(lines) == 4
     _evaluate(tmp_path, *args, "unfold.overlays=false")  # everything done: nothing re-run

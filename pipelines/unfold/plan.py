@@ -92,6 +92,7 @@ def plan_unfold(
     clustering: str = "watershed",
     pick: str = "extend",
     start: str = "highest",
+    min_region_share: float | None = None,
 ) -> UnfoldPlan:
     """Plan one unfolding action on a top-view height map.
 
@@ -104,6 +105,10 @@ def plan_unfold(
     candidate paths: "highest" (thesis: the highest point of the highest region) or "centre"
     (ours: the region's pixel farthest from its boundary; a sloping flap's highest point sits
     on its crease, often on the contour itself, where every path looks alike).
+    ``min_region_share`` (ours, off by default: the thesis acts on any layer step) is a
+    stopping rule: when the highest region covers less than this share of the garment's area
+    the garment counts as unfolded (a crumple, not a fold; later actions on crumples undid
+    the first action's gain in the replay, README "Unfolding").
     An empty mask raises ValueError; a map without a layer step gives ``unfolded=True``."""
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
@@ -115,6 +120,8 @@ def plan_unfold(
         raise ValueError(f"clustering must be one of {CLUSTERINGS}, got {clustering!r}")
     if resolution <= 0:
         raise ValueError(f"resolution must be > 0 m/px, got {resolution}")
+    if min_region_share is not None and not 0.0 <= min_region_share < 1.0:
+        raise ValueError(f"min_region_share must be None or in [0, 1), got {min_region_share}")
     h, m = _check_height(height, mask)
     m = largest_blob(m)  # garment_contour takes the largest blob of this again: cheap on one blob
     if m.sum() < MIN_GARMENT_PX:
@@ -126,7 +133,10 @@ def plan_unfold(
 
     def done(reason: str, clusters=None, cands=None) -> UnfoldPlan:
         b = cands.bumpiness[cands.kept] if cands is not None else empty
-        return UnfoldPlan(None, None, None, b, m, contour, clusters, cands, rule, resolution, True, reason)
+        stages = {"garment_area_m2": float(m.sum() * resolution**2)}
+        if clusters is not None:
+            stages["highest_region_share"] = float((clusters.labels == clusters.highest).sum() / m.sum())
+        return UnfoldPlan(None, None, None, b, m, contour, clusters, cands, rule, resolution, True, reason, stages=stages)
 
     cl = cluster_heights(h, m, equalize=equalize) if clustering == "watershed" else threshold_clusters(h, m, layer_step)
     base = float(np.percentile(h[m], 10))  # the lowest layer (a flap may cover most of the garment)
@@ -134,6 +144,10 @@ def plan_unfold(
     if top - base < layer_step / 2:
         return done(f"no layer step: highest region {top * 1e3:.1f} mm vs lowest layer {base * 1e3:.1f} mm", cl)
     region = cl.labels == cl.highest
+    share = float(region.sum() / m.sum())
+    if min_region_share is not None and share < min_region_share:
+        return done(f"highest region {100 * share:.1f}% of the garment, below min_region_share {100 * min_region_share:.1f}%: "
+                    "a crumple, treated as unfolded", cl)  # fmt: skip
     if start == "highest":
         origin = np.array(cl.highest_point, float)
     else:
@@ -151,6 +165,7 @@ def plan_unfold(
     stages = {
         "garment_area_m2": float(m.sum() * resolution**2),
         "highest_region_area_m2": float(region.sum() * resolution**2),
+        "highest_region_share": share,
         "layer_step_m": top - base,
         "fold_edge_index": k,
         "path_start_px": origin.tolist(),
