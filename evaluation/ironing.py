@@ -58,6 +58,7 @@ OFF_BOARD_LIMIT = 0.1
 GRID = np.round(np.arange(0.0, 1.0001, 0.05), 2)
 BANDS = [(float(lo), float(hi)) for lo in GRID for hi in GRID if hi > lo]
 RSD_GRID = [float(t) for t in np.round(np.arange(0.005, 0.1001, 0.0025), 4)]
+WILD_NAMES = ("wild_exact", "wild_voxel", "wild_exact_pct")  # the WiLD masks calibrated on the grid
 
 
 def _band_key(b) -> str:
@@ -134,9 +135,10 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
         values[name] = np.asarray(fn(), float)
         seconds[name] = time.perf_counter() - t0
     truth = scan.wrinkle
+    values["wild_exact_pct"] = values["wild_exact"]  # the same values, percentile-normalised (an option)
     scores = masks_jsi(g, truth, values, BAND, RSD_THRESHOLD)
     grid = {name: {_band_key(b): masks_jsi(g, truth, {name: values[name]}, b, 0.0)[name] for b in BANDS}
-            for name in ("wild_exact", "wild_voxel")}  # fmt: skip
+            for name in WILD_NAMES}  # fmt: skip
     grid["rsd_min"] = {_t_key(t): masks_jsi(g, truth, {"rsd_min": values["rsd_min"]}, BAND, t)["rsd_min"] for t in RSD_GRID}
     return {"spec": asdict(spec), "points": int(len(scan.points)), "garment_points": int(g.sum()),
             "segmentation_iou": jsi(g, scan.garment), "truth_points": int(truth.sum()), "wrinkle_height_m": height,
@@ -145,11 +147,13 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
 
 
 def masks_jsi(garment: np.ndarray, truth: np.ndarray, values: dict, band, rsd_threshold: float) -> dict:
-    """JSI of each descriptor's mask (over all scan points; False off the segmented garment)."""
+    """JSI of each descriptor's mask (over all scan points; False off the segmented garment);
+    a name ending in ``_pct`` is WiLD normalised between percentiles (`wrinkle_mask`)."""
     out = {}
     for name, v in values.items():
         m = np.zeros(len(garment), bool)
-        m[garment] = (v < rsd_threshold) if name.startswith("rsd") else wrinkle_mask(v, band)
+        norm = "percentile" if name.endswith("_pct") else "minmax"
+        m[garment] = (v < rsd_threshold) if name.startswith("rsd") else wrinkle_mask(v, band, norm)
         out[name] = jsi(m, truth)
     return out
 
@@ -242,15 +246,21 @@ def calibrate(rows: list[dict]) -> dict:
     band, s_w = best("wild_exact")
     band_v, s_v = best("wild_voxel")
     t, s_r = best("rsd_min")
-    return {"wild_band": [float(v) for v in band.split(",")], "wild_jsi_calibration": s_w,
-            "wild_voxel_band": [float(v) for v in band_v.split(",")], "wild_voxel_jsi_calibration": s_v,
-            "rsd_threshold": float(t), "rsd_jsi_calibration": s_r, "trials": len(ok)}  # fmt: skip
+    out = {"wild_band": [float(v) for v in band.split(",")], "wild_jsi_calibration": s_w,
+           "wild_voxel_band": [float(v) for v in band_v.split(",")], "wild_voxel_jsi_calibration": s_v,
+           "rsd_threshold": float(t), "rsd_jsi_calibration": s_r, "trials": len(ok)}  # fmt: skip
+    if all("wild_exact_pct" in r["grid"] for r in ok):  # rows from before the option lack it
+        band_p, s_p = best("wild_exact_pct")
+        out.update(wild_pct_band=[float(v) for v in band_p.split(",")], wild_pct_jsi_calibration=s_p)
+    return out
 
 
 def table_7_5(rows: list[dict], cal: dict) -> dict:
     ok = [r for r in rows if not r["error"]]
     keys = {"wild_exact": _band_key(cal["wild_band"]), "wild_voxel": _band_key(cal["wild_voxel_band"]),
             "rsd_min": _t_key(cal["rsd_threshold"])}  # fmt: skip
+    if "wild_pct_band" in cal and all("wild_exact_pct" in r["jsi"] for r in ok):
+        keys["wild_exact_pct"] = _band_key(cal["wild_pct_band"])
     thesis_rows = [r["jsi"] for r in ok]
     cal_rows = [{k: r["grid"][k][v] for k, v in keys.items()} for r in ok]
 
@@ -263,7 +273,7 @@ def table_7_5(rows: list[dict], cal: dict) -> dict:
     tab = {}
     for label, rs in (("thesis thresholds", thesis_rows), ("calibrated thresholds", cal_rows)):
         tab[label] = {k: {"all": mean(rs, k), "one wrinkle": mean(by_w(1, rs), k), "two wrinkles": mean(by_w(2, rs), k)}
-                      for k in ("wild_exact", "wild_voxel", "rsd_min")}  # fmt: skip
+                      for k in keys}  # fmt: skip
     timed = ("wild_exact", "wild_voxel", "rsd_min", "plan_ironing")
     tab["seconds_median"] = {k: float(np.median([r["seconds"][k] for r in ok])) for k in timed}
     tab["garment_points_median"] = float(np.median([r["garment_points"] for r in ok]))
@@ -302,13 +312,15 @@ def figure_7_10(rows: list[dict], path: Path, title: str = "") -> None:
 
 
 def _md_7_5(tab: dict, cal: dict) -> str:
-    lines = ["| thresholds | wrinkles | WiLD exact JSI % | WiLD voxel JSI % | RSD JSI % |", "|---|---|---|---|---|"]
+    lines = ["| thresholds | wrinkles | WiLD exact JSI % | WiLD voxel JSI % | RSD JSI % | WiLD exact, percentile-normalised JSI % |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
     for label in ("thesis thresholds", "calibrated thresholds"):
         for w in ("one wrinkle", "two wrinkles", "all"):
             t = tab[label]
-            lines.append(f"| {label} | {w} | {t['wild_exact'][w]} | {t['wild_voxel'][w]} | {t['rsd_min'][w]} |")
+            pct = t["wild_exact_pct"][w] if "wild_exact_pct" in t else ""
+            lines.append(f"| {label} | {w} | {t['wild_exact'][w]} | {t['wild_voxel'][w]} | {t['rsd_min'][w]} | {pct} |")
     th = THESIS_TABLE_7_5
-    lines.append(f"| thesis (hand labels, real garments) | all | {th['jsi_pct']['wild']} | | {th['jsi_pct']['rsd']} |")
+    lines.append(f"| thesis (hand labels, real garments) | all | {th['jsi_pct']['wild']} | | {th['jsi_pct']['rsd']} | |")
     s = tab["seconds_median"]
     lines += ["", f"Median time on {tab['garment_points_median']:.0f} garment points (of {tab['points_median']:.0f} in the fused scan): "
               f"WiLD exact {s['wild_exact']:.2f} s, WiLD voxel {s['wild_voxel']:.2f} s, RSD {s['rsd_min']:.2f} s, "
@@ -316,8 +328,9 @@ def _md_7_5(tab: dict, cal: dict) -> str:
               f"RSD {th['seconds']['rsd']} s).",
               f"Calibrated on {cal['trials']} other trials: WiLD band {tuple(cal['wild_band'])}, "
               f"WiLD voxel band {tuple(cal['wild_voxel_band'])}, "
-              f"RSD r_min < {cal['rsd_threshold']} m "
-              f"(thesis band (0.4, 0.95); RSD default {RSD_THRESHOLD} m). {tab['trials']} trials, "
+              f"RSD r_min < {cal['rsd_threshold']} m"
+              + (f", percentile-normalised WiLD band {tuple(cal['wild_pct_band'])}" if "wild_pct_band" in cal else "")
+              + f" (thesis band (0.4, 0.95); RSD default {RSD_THRESHOLD} m). {tab['trials']} trials, "
               f"{tab['physics_failures']} physics failures; garment segmentation IoU >= {tab['segmentation_iou_min']:.3f}."]  # fmt: skip
     return "\n".join(lines) + "\n"
 

@@ -14,6 +14,21 @@ def test_wrinkle_band_and_wrinkleness():
     assert wrinkleness(m) == 1 / 6
 
 
+def test_percentile_normalisation_ignores_one_outlier_that_moves_the_min_max_band():
+    import pytest
+
+    rng = np.random.default_rng(0)
+    v = np.r_[rng.uniform(0.8, 1.0, 999), np.nan]
+    outlier = v.copy()
+    outlier[0] = 0.1  # one point far below the rest
+    a, b = wrinkle_mask(v, (0.4, 0.95)), wrinkle_mask(outlier, (0.4, 0.95))
+    assert (a[1:] != b[1:]).mean() > 0.3  # min-max: the band moves for every point
+    p, q = wrinkle_mask(v, (0.4, 0.95), "percentile"), wrinkle_mask(outlier, (0.4, 0.95), "percentile")
+    assert (p[1:] != q[1:]).mean() < 0.01 and not p[-1] and not q[0]
+    with pytest.raises(ValueError, match="normalise must be one of"):
+        wrinkle_mask(v, normalise="zscore")
+
+
 def test_top_view_keeps_the_highest_point_per_cell():
     pts = np.array([[0.001, 0.001, 0.0], [0.002, 0.002, 0.01], [0.012, 0.001, 0.0]])
     tv = top_view(pts, 0.005)

@@ -124,19 +124,23 @@ def test_jsi_calibration_and_table_from_rows():
     assert s["wild_exact"] == 1.0 and s["rsd_min"] == 1.0
 
     def row(kind, i, w, best):
-        grid = {n: {harness._band_key(b): (0.9 if b == best else 0.1) for b in harness.BANDS} for n in ("wild_exact", "wild_voxel")}
+        grid = {n: {harness._band_key(b): (0.9 if b == best else 0.1) for b in harness.BANDS} for n in harness.WILD_NAMES}
         grid["rsd_min"] = {harness._t_key(t): (0.8 if t == 0.03 else 0.2) for t in harness.RSD_GRID}
         return {"spec": {"kind": kind, "index": i, "wrinkles": w, "seed": 0}, "error": "", "grid": grid,
-                "jsi": {"wild_exact": 0.4, "wild_voxel": 0.5, "rsd_min": 0.3}, "garment_points": 100, "points": 1000,
+                "jsi": {"wild_exact": 0.4, "wild_voxel": 0.5, "rsd_min": 0.3, "wild_exact_pct": 0.45}, "garment_points": 100,
+                "points": 1000,
                 "segmentation_iou": 0.97, "seconds": {"wild_exact": 2.0, "wild_voxel": 0.1, "rsd_min": 3.0, "plan_ironing": 1.0}}
     # fmt: skip
 
     cal = harness.calibrate([row("calibration", i, 1, (0.2, 0.8)) for i in range(3)])
     assert cal["wild_band"] == [0.2, 0.8] and cal["rsd_threshold"] == 0.03 and cal["trials"] == 3
+    assert cal["wild_pct_band"] == [0.2, 0.8]
     tab = harness.table_7_5([row("perception", 0, 1, (0.2, 0.8)), row("perception", 1, 2, (0.0, 0.5))], cal)
     assert tab["thesis thresholds"]["wild_exact"]["all"] == 40.0
     assert tab["calibrated thresholds"]["wild_exact"] == {"all": 50.0, "one wrinkle": 90.0, "two wrinkles": 10.0}
     assert tab["calibrated thresholds"]["rsd_min"]["all"] == 80.0 and tab["trials"] == 2
+    assert tab["thesis thresholds"]["wild_exact_pct"]["all"] == 45.0 and tab["calibrated thresholds"]["wild_exact_pct"]["all"] == 50.0
+    assert "| thesis thresholds | all | 40.0 | 50.0 | 30.0 | 45.0 |" in harness._md_7_5(tab, cal)
     with pytest.raises(ValueError, match="no calibration trial"):
         harness.calibrate([{**row("calibration", 0, 1, (0.2, 0.8)), "error": "PhysicsFailure: x"}])
     kinds = [s.kind for s in harness.specs(4, 2, 3, 0)]

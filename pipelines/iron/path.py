@@ -24,13 +24,27 @@ RESOLUTION = 0.005
 DILATE, ERODE = 3, 11
 
 
-def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND) -> np.ndarray:
-    """(N,) bool: eq. 5.5 on WiLD values (NaN never flagged), after min-max normalisation."""
+NORMALISATIONS = ("minmax", "percentile")
+#: percentiles that bound the "percentile" normalisation
+PERCENTILES = (1.0, 99.0)
+
+
+def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND, normalise: str = "minmax") -> np.ndarray:
+    """(N,) bool: eq. 5.5 on WiLD values (NaN never flagged), after normalising them to [0, 1]:
+    ``normalise`` "minmax" (the thesis: between the extreme values) or "percentile" (ours:
+    between the 1st and 99th percentiles, unclipped, so that one outlying point cannot move the
+    band: in the replay one point at WiLD 0.16, the next at 0.35, moved a scan's JSI from 0.50
+    to 0.23; README "Ironing")."""
+    if normalise not in NORMALISATIONS:
+        raise ValueError(f"normalise must be one of {NORMALISATIONS}, got {normalise!r}")
     v = np.asarray(values, float)
     ok = np.isfinite(v)
     if not ok.any():
         return np.zeros(len(v), bool)
-    lo, hi = float(v[ok].min()), float(v[ok].max())
+    if normalise == "minmax":
+        lo, hi = float(v[ok].min()), float(v[ok].max())
+    else:
+        lo, hi = (float(x) for x in np.percentile(v[ok], PERCENTILES))
     norm = (v - lo) / (hi - lo) if hi > lo else np.ones_like(v)
     return ok & (norm > band[0]) & (norm < band[1])
 

@@ -9,7 +9,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipelines.iron.descriptors import wild
-from pipelines.iron.path import BAND, RESOLUTION, clean_mask, skeleton_path, top_view, waypoints_3d, wrinkle_mask, wrinkleness
+from pipelines.iron.path import (
+    BAND,
+    NORMALISATIONS,
+    RESOLUTION,
+    clean_mask,
+    skeleton_path,
+    top_view,
+    waypoints_3d,
+    wrinkle_mask,
+    wrinkleness,
+)
 from pipelines.iron.segmentation import BoardSegmentation, segment_board
 from pipelines.planes import check_points, plane_frame
 from pipelines.unfold.contour import largest_blob
@@ -51,13 +61,17 @@ def plan_ironing(
     radius: float = 0.03,
     normal_radius: float = 0.02,
     band: tuple[float, float] = BAND,
+    normalise: str = "minmax",
     method: str = "voxel",
     resolution: float = RESOLUTION,
     seed: int = 0,
 ) -> IroningPlan:
-    """Segment the garment on the board, WiLD (``method`` "voxel" or "exact"), the wrinkle band,
-    the path. ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
+    """Segment the garment on the board, WiLD (``method`` "voxel" or "exact"), the wrinkle band
+    (``normalise`` as `path.wrinkle_mask`), the path.
+    ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
     ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the garment)."""
+    if normalise not in NORMALISATIONS:
+        raise ValueError(f"normalise must be one of {NORMALISATIONS}, got {normalise!r}")
     pts = check_points(points, min_points=50)
     t0 = time.perf_counter()
     seg = segment_board(pts, colors, up=up, seed=seed)
@@ -68,7 +82,7 @@ def plan_ironing(
     R, t = input_from_board[:3, :3], input_from_board[:3, 3]
     w = wild(local, radius=radius, normal_radius=normal_radius, viewpoint=vp, method=method)
     t2 = time.perf_counter()
-    flags = wrinkle_mask(w, band)
+    flags = wrinkle_mask(w, band, normalise)
     view = top_view(local, resolution)
     garment_img = view.index >= 0
     img = view.image(flags)
