@@ -176,7 +176,9 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     assert it["ironing"]["completed"] and it["ironing"]["force_mean_N"] == pytest.approx(-20, abs=5)
     assert it["off_board_share"] < harness.OFF_BOARD_LIMIT
     assert it["ironing"]["deepest_node_below_top_m"] < IroningSceneConfig().board_tunnel_tolerance
-    assert m["table_7_6"]["calibrated"][0]["stop"] in {"iteration limit", "no path", "zero wrinkleness"}
+    stop, last = m["table_7_6"]["calibrated"][0]["stop"], m["table_7_6"]["calibrated"][0]["iterations"][-1]
+    assert stop in {"iteration limit", "no path", "zero wrinkleness", "garment off the board"}  # not a physics failure
+    assert (stop == "garment off the board") == (last["off_board_share"] > harness.OFF_BOARD_LIMIT)
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
