@@ -380,7 +380,7 @@ class IroningWorld(ClothWorld):
             "force_mean_N": float(fz.mean()) if len(fz) else None,
             "force_std_N": float(fz.std()) if len(fz) else None,
             "sole_on_board_share": float(board_touch / len(fz)) if len(fz) else None,
-            "deepest_node_below_top_m": deepest if len(fz) else None,  # > 0: pressed into the board
+            "deepest_node_below_top_m": deepest if np.isfinite(deepest) else None,  # > 0: pressed into the board
             "sim_s": float(periods * period),
         }
 
