@@ -74,7 +74,7 @@ def main() -> None:
         except PhysicsFailure:
             x = self.nodes()
             depth = scene.board_height - x[:, 2]
-            bad = np.flatnonzero((depth > scene.board_tunnel_tolerance) & (depth < scene.board_collision_depth) & self._on_board(x))
+            bad = np.flatnonzero(self.through_board(x))
             s = self.iron_position()
             for i in bad:
                 print(f"  FAILED at t {self.time:.3f} s ({state['phase']}): node {i} at x, y {np.round(x[i, :2], 3).tolist()} m, "

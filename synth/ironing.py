@@ -318,15 +318,27 @@ class IroningWorld(ClothWorld):
         self.check()
 
     def check(self) -> None:
+        """Raise `PhysicsFailure` on an explosion or a node through the board; records in
+        ``depth_into_board`` (m) how far the deepest node within the board's outline lies below
+        its top (negative: resting above it; -inf: none within the outline)."""
         x = self.nodes()
         if not np.all(np.isfinite(x)) or np.abs(x).max() > self.cfg.max_coordinate:
             raise PhysicsFailure("explosion", f"max |coordinate| {np.nanmax(np.abs(x)):.3g} m")
-        cfg = self.cfg
-        depth = cfg.board_height - x[:, 2]
-        inside = (depth > cfg.board_tunnel_tolerance) & (depth < cfg.board_collision_depth) & self._on_board(x)
+        depth, on = self.cfg.board_height - x[:, 2], self._on_board(x)
+        self.depth_into_board = float(depth[on].max(initial=-np.inf))
+        inside = self.through_board(x, on)
         if inside.any():
             raise PhysicsFailure("through_board", f"{int(inside.sum())} garment nodes inside the board, the deepest "
                                                   f"{depth[inside].max() * 100:.1f} cm below its top")  # fmt: skip
+
+    def through_board(self, x: np.ndarray, on_board: np.ndarray | None = None) -> np.ndarray:
+        """(V,) bool: the nodes ``x`` (V, 3) m that lie within the board's outline (``on_board``,
+        computed when not given) deeper than ``board_tunnel_tolerance`` below its top and above
+        its collision hull's bottom."""
+        cfg = self.cfg
+        depth = cfg.board_height - x[:, 2]
+        on = self._on_board(x) if on_board is None else on_board
+        return (depth > cfg.board_tunnel_tolerance) & (depth < cfg.board_collision_depth) & on
 
     def _on_board(self, x: np.ndarray) -> np.ndarray:
         from matplotlib.path import Path as MplPath
@@ -368,8 +380,7 @@ class IroningWorld(ClothWorld):
             if controller.phase == "follow":
                 forces.append(float(f[2]))
                 board_touch += bool(pb.getContactPoints(self.iron, self.board, physicsClientId=c))
-                x = self.nodes()
-                deepest = max(deepest, float(cfg.board_height - x[self._on_board(x), 2].min(initial=np.inf)))
+                deepest = max(deepest, self.depth_into_board)  # recorded by the step's check
         self.teleport(self.PARK)
         pb.setTimeStep(cfg.dt, physicsClientId=c)
         fz = np.asarray(forces)

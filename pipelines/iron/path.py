@@ -29,14 +29,18 @@ NORMALISATIONS = ("minmax", "percentile")
 PERCENTILES = (1.0, 99.0)
 
 
+def check_normalise(normalise: str) -> None:
+    if normalise not in NORMALISATIONS:
+        raise ValueError(f"normalise must be one of {NORMALISATIONS}, got {normalise!r}")
+
+
 def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND, normalise: str = "minmax") -> np.ndarray:
     """(N,) bool: eq. 5.5 on WiLD values (NaN never flagged), after normalising them to [0, 1]:
     ``normalise`` "minmax" (the thesis: between the extreme values) or "percentile" (ours:
     between the 1st and 99th percentiles, unclipped, so that one outlying point cannot move the
     band: in the replay one point at WiLD 0.16, the next at 0.35, moved a scan's JSI from 0.50
     to 0.23; README "Ironing")."""
-    if normalise not in NORMALISATIONS:
-        raise ValueError(f"normalise must be one of {NORMALISATIONS}, got {normalise!r}")
+    check_normalise(normalise)
     v = np.asarray(values, float)
     ok = np.isfinite(v)
     if not ok.any():

@@ -11,8 +11,8 @@ import numpy as np
 from pipelines.iron.descriptors import wild
 from pipelines.iron.path import (
     BAND,
-    NORMALISATIONS,
     RESOLUTION,
+    check_normalise,
     clean_mask,
     skeleton_path,
     top_view,
@@ -70,8 +70,7 @@ def plan_ironing(
     (``normalise`` as `path.wrinkle_mask`), the path.
     ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
     ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the garment)."""
-    if normalise not in NORMALISATIONS:
-        raise ValueError(f"normalise must be one of {NORMALISATIONS}, got {normalise!r}")
+    check_normalise(normalise)  # fail before the segmentation's work
     pts = check_points(points, min_points=50)
     t0 = time.perf_counter()
     seg = segment_board(pts, colors, up=up, seed=seed)

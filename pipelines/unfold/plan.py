@@ -135,16 +135,16 @@ def plan_unfold(
         b = cands.bumpiness[cands.kept] if cands is not None else empty
         stages = {"garment_area_m2": float(m.sum() * resolution**2)}
         if clusters is not None:
-            stages["highest_region_share"] = float((clusters.labels == clusters.highest).sum() / m.sum())
+            stages["highest_region_share"] = share
         return UnfoldPlan(None, None, None, b, m, contour, clusters, cands, rule, resolution, True, reason, stages=stages)
 
     cl = cluster_heights(h, m, equalize=equalize) if clustering == "watershed" else threshold_clusters(h, m, layer_step)
+    region = cl.labels == cl.highest
+    share = float(region.sum() / m.sum())
     base = float(np.percentile(h[m], 10))  # the lowest layer (a flap may cover most of the garment)
     top = float(cl.medians[cl.highest])
     if top - base < layer_step / 2:
         return done(f"no layer step: highest region {top * 1e3:.1f} mm vs lowest layer {base * 1e3:.1f} mm", cl)
-    region = cl.labels == cl.highest
-    share = float(region.sum() / m.sum())
     if min_region_share is not None and share < min_region_share:
         return done(f"highest region {100 * share:.1f}% of the garment, below min_region_share {100 * min_region_share:.1f}%: "
                     "a crumple, treated as unfolded", cl)  # fmt: skip
