@@ -46,9 +46,9 @@ train: $(STAMP)
 	$(BIN)/python train.py experiment=hangnet_classification ckpt_path=last
 	$(BIN)/python train.py experiment=hangnet_trajectory ckpt_path=last
 
+# Every report's HTML, tables and figures, and reports/index.html, from the committed files (no trial runs)
 report: $(STAMP)
-	$(BIN)/python evaluate.py classifier=runs/hangnet_classification/checkpoints/best.ckpt \
-		trajectory=runs/hangnet_trajectory/checkpoints/best.ckpt
+	$(BIN)/python -m evaluation.report reports
 
 export: $(STAMP)
 	$(BIN)/python export.py ckpt=runs/hangnet_classification/checkpoints/best.ckpt out=exports/hangnet_classification
@@ -57,6 +57,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/synth_hanging.py
 	$(BIN)/python bench/synth_strip.py
 	$(BIN)/python bench/hangnet_throughput.py $(DEMO)/hanging.h5
+	$(BIN)/python bench/plan_unfold.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -28,7 +28,7 @@ def profile(overrides: list[str], n: int, seed: int = 100) -> dict[str, float]:
     from hydra import compose, initialize_config_dir
 
     from synth.config import register
-    from synth.hanging import HangingScene
+    from synth.scenes.hanging import HangingScene
     from synth.writer import make_item
 
     register()

@@ -36,7 +36,7 @@ def baseline_render(world, pose, intr, fd, cfg, centre) -> np.ndarray:
     """Three lit TinyRenderer passes (one per light, ambient in the first) plus the
     segmentation pass; the image is their sum."""
     from pipelines.geometry import TINY_RENDERER_ROW_SHIFT, opengl_projection_matrix, opengl_view_matrix
-    from synth.strip import spherical
+    from synth.scenes.strip import spherical
 
     pb, c = world.pb, world.cid
     p = fd.params
@@ -71,9 +71,9 @@ def baseline_render(world, pose, intr, fd, cfg, centre) -> np.ndarray:
 def per_frame(frames: int, seed: int = 3) -> dict[str, float]:
     from hydra import compose, initialize_config_dir
 
-    from synth import strip
     from synth.config import register
     from synth.randomization import example_seed
+    from synth.scenes import strip
 
     register()
     with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):

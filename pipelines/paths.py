@@ -1,7 +1,7 @@
 """Manipulation paths of thesis section 4.6 (eqs. 4.5-4.8) and the polygonal path of 6.4.1.
 
 One module for the unfolding pick and place (`pipelines.unfold`) and the strip-folding scene
-(`synth.strip`); it needs no simulator. Every function takes the pick and place points as
+(`synth.scenes.strip`); it needs no simulator. Every function takes the pick and place points as
 (3,) arrays in metres in any frame with z up, and returns the path as an (M, 3) polyline in
 that frame, from the pick to the place point. `resample` spaces a polyline evenly by arc
 length, which is how a robot (or the simulator) moves along it at constant speed.

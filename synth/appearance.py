@@ -1,6 +1,6 @@
 """Domain-randomised appearance for rendered scenes: textures, backgrounds and point lights.
 
-Simulator-free (numpy and OpenCV); `synth.strip` feeds it PyBullet's buffers.
+Simulator-free (numpy and OpenCV); `synth.scenes.strip` feeds it PyBullet's buffers.
 
 Lighting is deferred: TinyRenderer renders the textured albedo once (ambient 1, no diffuse),
 and `shade` lights it here with true point lights from the per-pixel world positions and

@@ -1,8 +1,32 @@
 """Structured-config schemas of `python -m synth` (Hydra), and the checks run before any work.
 
-The YAML files under ``configs/`` are typed by these dataclasses: an unknown key or a value of
-the wrong type fails at composition with Hydra's message naming the key; value ranges
-(negative counts, negative sigmas, bounds in the wrong order) are checked by `check`.
+These dataclasses are the single source of every default, unit and type of the synth config;
+the YAML files do not restate them. The wiring is Hydra's "structured config as schema"
+pattern (Hydra >= 1.1): `register` stores each dataclass in the ConfigStore under a name of
+its own (``synth_schema``, ``dataset/hanging_schema``, ``dataset/strip_schema``), and the
+YAML file of the same place names it first in its defaults list, e.g.
+``configs/dataset/hanging.yaml``::
+
+    defaults:
+      - hanging_schema
+      - _self_
+
+Hydra composes the schema (typed nodes, every default, key order of the dataclass), then
+merges the YAML file on top of it. So a YAML file holds only what is not a default of its
+dataclass (today: the top-level ``backgrounds_dir`` forwarded into the strip scene, and the
+``hydra:`` settings of ``configs/synth.yaml``), plus the schema selection. The YAML files stay,
+rather than registering the dataclasses as the options ``dataset/hanging`` and
+``dataset/strip`` themselves: the ``dataset`` group's options are then files a reader finds
+under ``configs/dataset/``, and the wiring of one option to the rest of the config (the
+``backgrounds_dir`` interpolation) stays in that option's file instead of becoming a default
+of `StripConfig`, which would tie the scene's schema to a top-level key. Change a default
+here, never by adding a value to a YAML file that the dataclass also holds (a test refuses
+YAML values equal to the schema's default).
+
+Typing: an unknown key or a value of the wrong type, e.g. a scalar where a bounded normal
+`Dist` is expected (``dataset.cloth.side=3``), fails at composition with Hydra's message
+naming the key; value ranges (negative counts, negative sigmas, bounds in the wrong order)
+are checked by `check`.
 
 Units: metres, kilograms, seconds, radians unless a field says otherwise.
 """
@@ -38,7 +62,8 @@ class Dist:
     high: float | None = None
 
 
-def _d(mean: float, std: float = 0.0, low: float | None = None, high: float | None = None) -> Any:
+def _d(mean: float, std: float = 0.0, low: float | None = None, high: float | None = None) -> Dist:
+    """A `Dist` field with this default (a fresh instance per config)."""
     return field(default_factory=lambda: Dist(mean, std, low, high))
 
 
@@ -46,15 +71,15 @@ def _d(mean: float, std: float = 0.0, low: float | None = None, high: float | No
 class ClothConfig:
     """Square cloth: ``vertices`` x ``vertices`` grid of side ``side`` (m), mass-spring model."""
 
-    vertices: int = 12
-    side: Any = _d(0.479, 0.04, 0.35, 0.6)
-    mass: Any = _d(0.5, 0.1, 0.2, 1.0)  # kg, whole cloth
-    stiffness: Any = _d(60.0, 10.0, 30.0, 90.0)  # N/m, springElasticStiffness
-    bending: Any = _d(0.5, 0.2, 0.05, 1.5)  # springBendingStiffness
-    damping: Any = _d(0.05, 0.015, 0.02, 0.15)  # springDampingStiffness
-    friction: Any = _d(0.5, 0.1, 0.2, 1.0)  # frictionCoeff (cloth side of the product)
-    collision_margin: float = 0.006  # m
-    self_collision: bool = False
+    vertices: int = 12  # 12 x 12 grid, as the original
+    side: Dist = _d(0.479, 0.04, 0.35, 0.6)  # m
+    mass: Dist = _d(0.5, 0.1, 0.2, 1.0)  # kg, whole cloth
+    stiffness: Dist = _d(60.0, 10.0, 30.0, 90.0)  # N/m, springElasticStiffness
+    bending: Dist = _d(0.5, 0.2, 0.05, 1.5)  # springBendingStiffness
+    damping: Dist = _d(0.05, 0.015, 0.02, 0.15)  # springDampingStiffness
+    friction: Dist = _d(0.5, 0.1, 0.2, 1.0)  # frictionCoeff (cloth side of the product: x the body's lateralFriction)
+    collision_margin: float = 0.006  # m (PyBullet's default 0.02 floats the cloth)
+    self_collision: bool = False  # true: one fresh process per example
 
 
 @dataclass
@@ -67,11 +92,11 @@ class HangerConfig:
     profile: float = 0.04  # m, square section of the extrusion
     span_y: list[float] = field(default_factory=lambda: [-0.54, 0.50])
     span_x: list[float] = field(default_factory=lambda: [-0.27, 0.25])
-    friction: Any = _d(0.25, 0.08, 0.05, 0.6)  # lateralFriction (rigid side of the product)
-    x: Any = _d(0.0, 0.01, -0.03, 0.03)
-    y: Any = _d(0.0, 0.01, -0.03, 0.03)
-    z: Any = _d(0.0, 0.01, -0.03, 0.03)
-    yaw: Any = _d(0.0, 0.02, -0.06, 0.06)
+    friction: Dist = _d(0.25, 0.08, 0.05, 0.6)  # lateralFriction (rigid side of the product); calibrated, see README
+    x: Dist = _d(0.0, 0.01, -0.03, 0.03)
+    y: Dist = _d(0.0, 0.01, -0.03, 0.03)
+    z: Dist = _d(0.0, 0.01, -0.03, 0.03)
+    yaw: Dist = _d(0.0, 0.02, -0.06, 0.06)
 
 
 @dataclass
@@ -87,23 +112,23 @@ class CameraConfig:
     cy: float = 120.0
     near: float = 0.1
     far: float = 100.0
-    position: list[float] = field(default_factory=lambda: [0.864, 1.036, 0.873])
-    euler_xyz: list[float] = field(default_factory=lambda: [1.793, 0.005, 2.331])
-    dx: Any = _d(0.0, 0.02, -0.05, 0.05)
-    dy: Any = _d(0.0, 0.02, -0.05, 0.05)
-    dz: Any = _d(0.0, 0.02, -0.05, 0.05)
-    droll: Any = _d(0.0, 0.01, -0.03, 0.03)
-    dpitch: Any = _d(0.0, 0.01, -0.03, 0.03)
-    dyaw: Any = _d(0.0, 0.01, -0.03, 0.03)
+    position: list[float] = field(default_factory=lambda: [0.864, 1.036, 0.873])  # m, world
+    euler_xyz: list[float] = field(default_factory=lambda: [1.793, 0.005, 2.331])  # rad, Blender XYZ Euler
+    dx: Dist = _d(0.0, 0.02, -0.05, 0.05)
+    dy: Dist = _d(0.0, 0.02, -0.05, 0.05)
+    dz: Dist = _d(0.0, 0.02, -0.05, 0.05)
+    droll: Dist = _d(0.0, 0.01, -0.03, 0.03)
+    dpitch: Dist = _d(0.0, 0.01, -0.03, 0.03)
+    dyaw: Dist = _d(0.0, 0.01, -0.03, 0.03)
 
 
 @dataclass
 class SensorConfig:
     """Structured-light depth noise (see `synth.sensor`). Off under the ``thesis`` preset."""
 
-    noise_scale: Any = _d(1.0, 0.3, 0.3, 2.0)  # x the axial sigma model
-    grazing_deg: Any = _d(78.0, 3.0, 70.0, 85.0)  # drop pixels seen beyond this angle
-    edge_dropout: Any = _d(0.5, 0.15, 0.1, 0.9)  # P(drop) of a pixel on a depth edge
+    noise_scale: Dist = _d(1.0, 0.3, 0.3, 2.0)  # x the axial sigma model
+    grazing_deg: Dist = _d(78.0, 3.0, 70.0, 85.0)  # drop pixels seen beyond this angle
+    edge_dropout: Dist = _d(0.5, 0.15, 0.1, 0.9)  # P(drop) of a pixel on a depth edge
     edge_jump: float = 0.05  # m, neighbour depth difference that makes an edge
 
 
@@ -141,6 +166,9 @@ class PhysicsChecks:
 
 @dataclass
 class HangingConfig:
+    """The hanging scene (SPEC section 1). The ``thesis`` preset uses the means of the bounded
+    normals only; ``preset=randomized`` draws them."""
+
     name: str = "hanging"
     schema_version: int = 1
     t_floor: float = 0.81
@@ -157,17 +185,17 @@ class HangingConfig:
 class StripClothConfig:
     """The cloth strip: ``length`` (along x) by ``width`` (m), mass-spring model on a coarse
     ``sim_nodes`` grid (along, across) skinned to a ``visual_nodes`` grid whose middle row
-    holds the 241 label points (see `synth.strip`)."""
+    holds the 241 label points (see `synth.scenes.strip`)."""
 
-    length: Any = _d(0.40, 0.05, 0.30, 0.50)
-    width: Any = _d(0.07, 0.015, 0.04, 0.10)
-    mass: Any = _d(0.02, 0.005, 0.012, 0.035)  # kg, whole strip
-    stiffness: Any = _d(170.0, 25.0, 120.0, 220.0)  # springElasticStiffness
-    bending: Any = _d(0.5, 0.2, 0.1, 1.2)  # springBendingStiffness
-    damping: Any = _d(0.1, 0.03, 0.03, 0.2)  # springDampingStiffness
-    friction: Any = _d(0.5, 0.15, 0.2, 1.0)  # frictionCoeff
-    sim_nodes: list[int] = field(default_factory=lambda: [25, 3])
-    visual_nodes: list[int] = field(default_factory=lambda: [241, 3])
+    length: Dist = _d(0.40, 0.05, 0.30, 0.50)  # m, along x
+    width: Dist = _d(0.07, 0.015, 0.04, 0.10)  # m
+    mass: Dist = _d(0.02, 0.005, 0.012, 0.035)  # kg, whole strip
+    stiffness: Dist = _d(170.0, 25.0, 120.0, 220.0)  # springElasticStiffness; < 100 stretched > 3%, 300 exploded
+    bending: Dist = _d(0.5, 0.2, 0.1, 1.2)  # springBendingStiffness
+    damping: Dist = _d(0.1, 0.03, 0.03, 0.2)  # springDampingStiffness
+    friction: Dist = _d(0.5, 0.15, 0.2, 1.0)  # frictionCoeff
+    sim_nodes: list[int] = field(default_factory=lambda: [25, 3])  # coarse simulation mesh: 241 nodes along were unstable
+    visual_nodes: list[int] = field(default_factory=lambda: [241, 3])  # skinned visual mesh; its middle row is the label
     collision_margin: float = 0.003  # m
     self_collision: bool = True  # without it the folded layers pass through each other
 
@@ -176,9 +204,9 @@ class StripClothConfig:
 class TableConfig:
     """The table top (z = 0 in the strip frame) around the strip; hidden in a share of renders."""
 
-    half_extents: list[float] = field(default_factory=lambda: [0.6, 0.45])  # m, x and y
-    friction: Any = _d(0.6, 0.15, 0.2, 1.0)  # lateralFriction
-    hidden_probability: float = 0.2
+    half_extents: list[float] = field(default_factory=lambda: [0.6, 0.45])  # m, x and y, around the strip centre
+    friction: Dist = _d(0.6, 0.15, 0.2, 1.0)  # lateralFriction
+    hidden_probability: float = 0.2  # share of renders with the table replaced by the background
 
 
 @dataclass
@@ -186,17 +214,20 @@ class FoldConfig:
     """The moving end's path from its rest point (length, 0, 0) to the place point
     (place_x_ratio x length, place_y, place_z); parameters of `pipelines.paths`."""
 
+    # names of `pipelines.paths.PathType`, cycled by trajectory index (an unknown name: `check`).
+    # list[str], not list[PathType]: the strip scene looks them up with PathType[name] on plain
+    # to_container copies of this node, which would then hold enum members instead of names
     path_types: list[str] = field(default_factory=lambda: ["triangular", "circular", "trapezoidal", "polygonal"])
-    place_x_ratio: Any = _d(0.12, 0.05, 0.05, 0.3)
-    place_y: Any = _d(0.0, 0.01, -0.02, 0.02)
+    place_x_ratio: Dist = _d(0.12, 0.05, 0.05, 0.3)  # place x / strip length; < 0.05 crushed the fixed end
+    place_y: Dist = _d(0.0, 0.01, -0.02, 0.02)  # m
     place_z: float = 0.006  # m: two collision margins, on top of the lower layer
-    height: Any = _d(0.12, 0.03, 0.06, 0.2)  # m above the pick: triangular, trapezoidal
-    apex: Any = _d(0.5, 0.1, 0.3, 0.7)  # triangular apex, fraction of the distance
-    alpha: Any = _d(1.1, 0.15, 0.8, 1.45)  # rad, trapezoidal lift angle
-    beta: Any = _d(1.1, 0.15, 0.8, 1.45)  # rad, trapezoidal lowering angle
-    height_ratio: Any = _d(1.0, 0.15, 0.7, 1.3)  # circular and polygonal vertical semi-axis / R
-    waypoints: Any = _d(4.0, 1.0, 2.0, 7.0)  # polygonal interior waypoints (rounded)
-    waypoint_jitter: Any = _d(0.0, 0.08, -0.2, 0.2)  # x R, radial, per waypoint
+    height: Dist = _d(0.12, 0.03, 0.06, 0.2)  # m above the pick: triangular, trapezoidal
+    apex: Dist = _d(0.5, 0.1, 0.3, 0.7)  # triangular apex, fraction of the distance
+    alpha: Dist = _d(1.1, 0.15, 0.8, 1.45)  # rad, trapezoidal lift angle
+    beta: Dist = _d(1.1, 0.15, 0.8, 1.45)  # rad, trapezoidal lowering angle
+    height_ratio: Dist = _d(1.0, 0.15, 0.7, 1.3)  # circular and polygonal vertical semi-axis / R
+    waypoints: Dist = _d(4.0, 1.0, 2.0, 7.0)  # polygonal interior waypoints (rounded)
+    waypoint_jitter: Dist = _d(0.0, 0.08, -0.2, 0.2)  # x R, radial, per waypoint
 
 
 @dataclass
@@ -207,11 +238,11 @@ class StripCameraConfig:
 
     width: int = 224
     height: int = 224
-    fov_deg: Any = _d(50.0, 4.0, 40.0, 60.0)  # vertical field of view
-    distance: Any = _d(0.65, 0.1, 0.5, 0.95)  # m
-    elevation_deg: Any = _d(55.0, 15.0, 20.0, 88.0)
-    azimuth_deg: Any = _d(0.0, 90.0, -180.0, 180.0)
-    target_jitter: Any = _d(0.0, 0.02, -0.05, 0.05)  # m, per axis
+    fov_deg: Dist = _d(50.0, 4.0, 40.0, 60.0)  # vertical field of view
+    distance: Dist = _d(0.65, 0.1, 0.5, 0.95)  # m from the target
+    elevation_deg: Dist = _d(55.0, 15.0, 20.0, 88.0)
+    azimuth_deg: Dist = _d(0.0, 90.0, -180.0, 180.0)
+    target_jitter: Dist = _d(0.0, 0.02, -0.05, 0.05)  # m, per axis, around the strip centre
     near: float = 0.05
     far: float = 10.0
 
@@ -222,11 +253,11 @@ class LightsConfig:
     (m), inverse-square beyond; Lambertian shading plus an ambient term."""
 
     count: int = 3
-    distance: Any = _d(1.2, 0.3, 0.5, 2.0)  # m
-    elevation_deg: Any = _d(55.0, 15.0, 15.0, 88.0)
-    azimuth_deg: Any = _d(0.0, 100.0, -180.0, 180.0)
-    intensity: Any = _d(0.6, 0.2, 0.1, 1.2)
-    ambient: Any = _d(0.25, 0.08, 0.05, 0.5)
+    distance: Dist = _d(1.2, 0.3, 0.5, 2.0)  # m from the strip centre
+    elevation_deg: Dist = _d(55.0, 15.0, 15.0, 88.0)
+    azimuth_deg: Dist = _d(0.0, 100.0, -180.0, 180.0)
+    intensity: Dist = _d(0.6, 0.2, 0.1, 1.2)  # at reference_distance
+    ambient: Dist = _d(0.25, 0.08, 0.05, 0.5)
     reference_distance: float = 1.0
 
 
@@ -236,13 +267,13 @@ class TextureConfig:
     square side is drawn (m). Colour channels in [0, 1]."""
 
     checker_probability: float = 0.5
-    square: Any = _d(0.03, 0.015, 0.005, 0.08)
-    channel: Any = _d(0.5, 0.25, 0.0, 1.0)
+    square: Dist = _d(0.03, 0.015, 0.005, 0.08)  # m
+    channel: Dist = _d(0.5, 0.25, 0.0, 1.0)
 
 
 @dataclass
 class StripSimConfig:
-    dt: float = 1.0 / 480.0
+    dt: float = 1.0 / 480.0  # s: 1/240 exploded with springs stiff enough not to stretch
     steps_per_frame: int = 8  # frames at 60 Hz of simulated time
     frames: int = 251
     move_frames: int = 231  # frames 1..move_frames move along the path; then the end holds
@@ -261,6 +292,10 @@ class StripChecks:
 
 @dataclass
 class StripConfig:
+    """The strip-folding scene (SPEC section 4, thesis 6.4.1). Every bounded normal is drawn
+    under both presets (domain randomisation is the thesis's method for this dataset) and
+    stored per frame under ``params/``."""
+
     name: str = "strip"
     schema_version: int = 1
     cloth: StripClothConfig = field(default_factory=StripClothConfig)
@@ -269,10 +304,13 @@ class StripConfig:
     camera: StripCameraConfig = field(default_factory=StripCameraConfig)
     lights: LightsConfig = field(default_factory=LightsConfig)
     strip_texture: TextureConfig = field(default_factory=TextureConfig)
+    # square side in m: the table texture has 256 px over 1.2 m
     table_texture: TextureConfig = field(default_factory=lambda: TextureConfig(square=Dist(0.05, 0.03, 0.015, 0.15)))
     sim: StripSimConfig = field(default_factory=StripSimConfig)
     checks: StripChecks = field(default_factory=StripChecks)
-    backgrounds_dir: str | None = None  # images for the backgrounds; None: procedural
+    # images for the backgrounds; None: procedural. configs/dataset/strip.yaml sets it to the
+    # top-level ${backgrounds_dir}, so that `python -m synth dataset=strip backgrounds_dir=DIR` works
+    backgrounds_dir: str | None = None
 
 
 @dataclass
@@ -283,17 +321,19 @@ class SynthConfig:
     never change the bytes of the result and are left out of the stored config.
     """
 
+    # Any: the node holds whichever scene the ``dataset`` group selects, typed by that option's
+    # own schema (hanging_schema or strip_schema); OmegaConf cannot type a union of dataclasses
     dataset: Any = MISSING
     preset: Preset = Preset.thesis
     num_examples: int = 100  # hanging: examples
-    num_trajectories: int = 4  # strip: trajectories of sim.frames frames each
+    num_trajectories: int = 4  # strip: trajectories of sim.frames (251) frames each
     seed: int = 0
-    out: str = "data/hanging.h5"
-    shard_size: int | None = None  # items per shard; None: the scene's default
-    backgrounds_dir: str | None = None  # strip: folder of background pictures
+    out: str = "data/${dataset.name}.h5"  # data/hanging.h5, data/strip.h5
+    shard_size: int | None = None  # items per shard; None: the scene's default (hanging 50, strip 2)
+    backgrounds_dir: str | None = None  # strip: folder of background pictures (else procedural ones)
     workers: int = 1
     overwrite: bool = False
-    job: int = -1  # multirun: this job renders shards s with s % num_jobs == job
+    job: int = -1  # multirun: this job renders shards s with s % num_jobs == job; -1 renders every shard
     num_jobs: int = 1
     merge: bool = True
     progress: bool = True
@@ -313,7 +353,7 @@ class ConfigError(ValueError):
     """A configuration value out of its range; the message names the key."""
 
 
-def _walk(node: Any, prefix: str):
+def _walk(node: object, prefix: str):
     if isinstance(node, DictConfig):
         for k in node.keys():
             yield from _walk(node[k], f"{prefix}.{k}" if prefix else str(k))

@@ -1,6 +1,12 @@
-"""What the unfolding and ironing scenes share: a private PyBullet connection with a deformable
-world, the sensor's intrinsics from an image size and a vertical field of view, rendering with
-the TinyRenderer, and cleanup."""
+"""What every PyBullet scene shares: `PhysicsFailure`, the one error a scene raises when its
+simulation leaves the physically plausible set; `World`, a private PyBullet connection with a
+deformable world (gravity, time step, a private temp dir, cleanup); and `ClothWorld`, the
+replay worlds' base with a pinhole sensor from an image size and a vertical field of view and
+rendering with the TinyRenderer.
+
+The dataset scenes (`synth.scenes`) and the replay worlds (`synth.replay`) all build on
+`World`; the writer redraws an example that raised `PhysicsFailure`, a replay harness records
+it as a failed trial."""
 
 from __future__ import annotations
 
@@ -13,22 +19,56 @@ import numpy as np
 from pipelines.geometry import Intrinsics, linearize_depth, opengl_projection_matrix, opengl_view_matrix
 
 
-class ClothWorld:
-    """A fresh PyBullet connection (``self.cid``) with gravity and ``cfg.dt``, files in a private
-    temp dir (``self.tmp``). ``cfg`` needs ``dt``, ``image_size`` (W, H) and ``fov_deg``."""
+class PhysicsFailure(RuntimeError):
+    """The simulation left the physically plausible set; ``reason`` is a short tag
+    (``explosion``, ``nan``, ``below_floor``, ``through_board``, ...)."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+class World:
+    """A fresh PyBullet DIRECT connection (``self.cid``, module ``self.pb``) reset as a
+    deformable world with gravity -9.81 m/s^2 along z and time step ``dt`` (s); with
+    ``substeps``, PyBullet's ``numSubSteps``; with ``prefix``, a private temp dir ``self.tmp``
+    for mesh files, removed by `close`. ``self.time`` counts simulated seconds where a scene
+    keeps it."""
+
+    def __init__(self, dt: float, prefix: str | None = None, substeps: int | None = None):
+        import pybullet as pb
+
+        self.pb = pb
+        self.tmp = Path(tempfile.mkdtemp(prefix=prefix)) if prefix else None
+        self.cid = pb.connect(pb.DIRECT)
+        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.cid)
+        pb.setGravity(0, 0, -9.81, physicsClientId=self.cid)
+        pb.setTimeStep(dt, physicsClientId=self.cid)
+        if substeps is not None:
+            pb.setPhysicsEngineParameter(numSubSteps=substeps, physicsClientId=self.cid)
+        self.time = 0.0
+
+    def close(self) -> None:
+        self.pb.disconnect(physicsClientId=self.cid)
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class ClothWorld(World):
+    """A replay world: `World` at ``cfg.dt`` with files in a private temp dir, and a sensor.
+    ``cfg`` needs ``dt``, ``image_size`` (W, H) px and ``fov_deg`` (vertical)."""
 
     NEAR, FAR = 0.05, 5.0  # m, the render's clipping planes
 
     def __init__(self, cfg, prefix: str):
-        import pybullet as pb
-
-        self.pb, self.cfg = pb, cfg
-        self.tmp = Path(tempfile.mkdtemp(prefix=prefix))
-        self.cid = pb.connect(pb.DIRECT)
-        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.cid)
-        pb.setGravity(0, 0, -9.81, physicsClientId=self.cid)
-        pb.setTimeStep(cfg.dt, physicsClientId=self.cid)
-        self.time = 0.0
+        super().__init__(cfg.dt, prefix)
+        self.cfg = cfg
 
     def intrinsics(self) -> Intrinsics:
         w, h = self.cfg.image_size
@@ -56,13 +96,3 @@ class ClothWorld:
             body = np.asarray(seg, np.int64).reshape(h, w)
             body = np.where(body >= 0, body & ((1 << 24) - 1), -1)
         return rgb, depth, body
-
-    def close(self) -> None:
-        self.pb.disconnect(physicsClientId=self.cid)
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -40,16 +40,9 @@ from omegaconf import DictConfig, OmegaConf
 from datasets.provenance import generator_string
 from datasets.schema import Field, create_datasets, write_attrs
 from synth.randomization import example_seed
+from synth.world import PhysicsFailure
 
 log = logging.getLogger("synth")
-
-
-class PhysicsFailure(RuntimeError):
-    """The simulation left the physically plausible set; ``reason`` is a short tag."""
-
-    def __init__(self, reason: str, detail: str):
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
 
 
 @dataclass

@@ -28,6 +28,9 @@ def compose_synth(overrides: list[str] | None = None) -> DictConfig:
 
 def compose_evaluate(task: str, out, *overrides: str) -> DictConfig:
     """The real evaluate config for ``task`` writing to ``out``, with test name and label."""
+    from evaluation.config import register as register_evaluate
+
+    register_evaluate()
     with initialize_config_dir(config_dir=str(CONFIGS), version_base="1.3"):
         return compose(config_name="evaluate", overrides=[f"task={task}", f"out={out}", "name=t", "label=test", *overrides])
 

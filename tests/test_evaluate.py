@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import torch
 
-from evaluation.hanging import class_report, trajectory_errors
+from evaluation.hang.metrics import class_report, trajectory_errors
 from models.hangnet import HangNet
 from tests.conftest import ROOT
 
@@ -20,7 +20,7 @@ def test_class_report_matches_hand_counts():
 
 
 def test_tuned_threshold_maximises_mean_f1():
-    from evaluation.hanging import tune_threshold
+    from evaluation.hang.metrics import tune_threshold
 
     prob = np.array([0.1, 0.2, 0.3, 0.35, 0.6, 0.7, 0.8, 0.9])
     fell = np.array([0, 0, 0, 1, 1, 1, 1, 1])
@@ -29,7 +29,7 @@ def test_tuned_threshold_maximises_mean_f1():
 
 
 def test_thesis_table_7_1_implies_its_confusion_matrix():
-    from evaluation.hanging import THESIS_TABLE_7_1, thesis_confusion
+    from evaluation.hang.metrics import THESIS_TABLE_7_1, thesis_confusion
 
     m = np.array(thesis_confusion(THESIS_TABLE_7_1))
     assert m.sum() == 3000 and m[0].sum() == 819
@@ -46,8 +46,8 @@ def test_trajectory_errors_per_step_and_axis():
 
 
 def test_errors_by_reach_split_by_the_grasp_along_the_rack():
-    from evaluation.hanging import errors_by_reach
-    from evaluation.report import reach_table
+    from evaluation.hang.metrics import errors_by_reach
+    from evaluation.hang.report import reach_table
 
     truth = np.zeros((3, 51, 3))
     pred = np.zeros((3, 51, 3))
@@ -58,8 +58,8 @@ def test_errors_by_reach_split_by_the_grasp_along_the_rack():
     assert bands[0]["mae_release"] == [0, 0, 0] and bands[0]["in_view"] == 1.0
     assert np.allclose(bands[3]["mae_release"], [0, 0.5, 0]) and np.allclose(bands[3]["mae_last"], [0, 0, 0.2])
     assert bands[3]["in_view"] == 0.0 and bands[1]["mae_release"] is None
-    html = reach_table(bands)
-    assert "<td>>= 0.9</td><td>1</td><td>0%</td><td>0.0, 50.0, 0.0</td>" in html
+    md = reach_table(bands).markdown()
+    assert "| >= 0.9 | 1 | 0% | 0.0, 50.0, 0.0 | 0.0, 0.0, 20.0 |" in md
 
 
 def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
@@ -94,7 +94,7 @@ def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
 def test_evaluate_refuses_unknown_task_and_missing_checkpoint(tmp_path):
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
     r = subprocess.run([sys.executable, "evaluate.py", "task=folding"], cwd=ROOT, capture_output=True, text=True, env=env)
-    assert r.returncode != 0 and "task must be one of" in r.stderr
+    assert r.returncode != 0 and "Could not find 'task/folding'" in r.stderr and "hang" in r.stderr
     r = subprocess.run([sys.executable, "evaluate.py", f"classifier={tmp_path / 'none.ckpt'}", f"out={tmp_path / 'r'}"],
                        cwd=ROOT, capture_output=True, text=True, env=env)  # fmt: skip
     assert r.returncode != 0 and ("no such" in r.stderr or "No such" in r.stderr)

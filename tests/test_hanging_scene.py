@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pipelines.geometry import project
-from synth import hanging
-from synth.writer import PhysicsFailure
+from synth.scenes import hanging
+from synth.world import PhysicsFailure
 from tests.conftest import compose_synth
 
 

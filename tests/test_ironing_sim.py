@@ -1,12 +1,15 @@
-"""The simulated ironing scene (synth/ironing.py) and its harness (evaluation/ironing.py)."""
+"""The simulated ironing scene (synth/replay/iron.py) and its harness (evaluation/iron/)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from evaluation import ironing as harness
-from synth.ironing import IroningSceneConfig, IroningWorld, Wrinkle, draw_trial
+from evaluation.iron import config as icfg
+from evaluation.iron import metrics as imet
+from evaluation.iron import report as irep
+from evaluation.iron import trials as itr
+from synth.replay.iron import IroningSceneConfig, IroningWorld, Wrinkle, draw_trial
 
 
 def test_trials_are_reproducible_and_wrinkles_are_tapered_ridges():
@@ -82,7 +85,7 @@ def test_off_board_share_counts_the_nodes_beyond_the_outline(world, monkeypatch)
 
 
 def test_the_board_collides_deeper_than_it_renders_and_nodes_inside_it_fail(world, monkeypatch):
-    from synth.writer import PhysicsFailure
+    from synth.world import PhysicsFailure
 
     cfg, pb = world.cfg, world.pb
     lo, hi = pb.getAABB(world.board, physicsClientId=world.cid)
@@ -109,49 +112,49 @@ def test_table_7_6_names_why_each_trial_stopped():
                       "deepest_node_below_top_m": 0.0042}}  # fmt: skip
     rows = [{"spec": {"index": 0, "wrinkles": 1}, "iterations": [it], "stop": "garment off the board", "error": ""},
             {"spec": {"index": 1, "wrinkles": 2}, "iterations": [], "stop": "physics failure", "error": "PhysicsFailure: x"}]  # fmt: skip
-    md = harness._md_7_6(rows, None)
+    md = irep.table_7_6(rows, None, "thesis").markdown()
     assert "| 0 | 1 | stop | garment off the board |" in md and "| 1 | 2 | stop | PhysicsFailure: x |" in md
     assert "| -19.5 +- 2.0 | 97 | 4.2 | 25.0 |" in md  # force, sole on board %, node depth mm, off-board share %
 
 
 def test_jsi_calibration_and_table_from_rows():
-    assert harness.jsi(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool)) == pytest.approx(1 / 3)
-    assert harness.jsi(np.zeros(3, bool), np.zeros(3, bool)) == 1.0
+    assert itr.jsi(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool)) == pytest.approx(1 / 3)
+    assert itr.jsi(np.zeros(3, bool), np.zeros(3, bool)) == 1.0
     g = np.array([True] * 6 + [False] * 2)
     truth = np.array([1, 1, 1, 0, 0, 0, 0, 0], bool)
     vals = {"wild_exact": np.array([0.5, 0.6, 0.7, 1.0, 0.0, 0.99]), "rsd_min": np.array([0.01, 0.02, 0.03, 0.1, 0.1, 0.1])}
-    s = harness.masks_jsi(g, truth, vals, (0.4, 0.95), 0.05)
+    s = itr.masks_jsi(g, truth, vals, (0.4, 0.95), 0.05)
     assert s["wild_exact"] == 1.0 and s["rsd_min"] == 1.0
 
     def row(kind, i, w, best):
-        grid = {n: {harness._band_key(b): (0.9 if b == best else 0.1) for b in harness.BANDS} for n in harness.WILD_NAMES}
-        grid["rsd_min"] = {harness._t_key(t): (0.8 if t == 0.03 else 0.2) for t in harness.RSD_GRID}
+        grid = {n: {icfg.grid_key(b): (0.9 if b == best else 0.1) for b in icfg.BAND_GRID} for n in icfg.WILD_NAMES}
+        grid["rsd_min"] = {icfg.threshold_key(t): (0.8 if t == 0.03 else 0.2) for t in icfg.RSD_GRID}
         return {"spec": {"kind": kind, "index": i, "wrinkles": w, "seed": 0}, "error": "", "grid": grid,
                 "jsi": {"wild_exact": 0.4, "wild_voxel": 0.5, "rsd_min": 0.3, "wild_exact_pct": 0.45}, "garment_points": 100,
                 "points": 1000,
                 "segmentation_iou": 0.97, "seconds": {"wild_exact": 2.0, "wild_voxel": 0.1, "rsd_min": 3.0, "plan_ironing": 1.0}}
     # fmt: skip
 
-    cal = harness.calibrate([row("calibration", i, 1, (0.2, 0.8)) for i in range(3)])
+    cal = imet.calibrate([row("calibration", i, 1, (0.2, 0.8)) for i in range(3)])
     assert cal["wild_band"] == [0.2, 0.8] and cal["rsd_threshold"] == 0.03 and cal["trials"] == 3
     assert cal["wild_pct_band"] == [0.2, 0.8]
-    tab = harness.table_7_5([row("perception", 0, 1, (0.2, 0.8)), row("perception", 1, 2, (0.0, 0.5))], cal)
+    tab = imet.table_7_5([row("perception", 0, 1, (0.2, 0.8)), row("perception", 1, 2, (0.0, 0.5))], cal)
     assert tab["thesis thresholds"]["wild_exact"]["all"] == 40.0
     assert tab["calibrated thresholds"]["wild_exact"] == {"all": 50.0, "one wrinkle": 90.0, "two wrinkles": 10.0}
     assert tab["calibrated thresholds"]["rsd_min"]["all"] == 80.0 and tab["trials"] == 2
     assert tab["thesis thresholds"]["wild_exact_pct"]["all"] == 45.0 and tab["calibrated thresholds"]["wild_exact_pct"]["all"] == 50.0
-    assert "| thesis thresholds | all | 40.0 | 50.0 | 30.0 | 45.0 |" in harness._md_7_5(tab, cal)
+    assert "| thesis thresholds | all | 40.0 | 50.0 | 30.0 | 45.0 |" in irep.table_7_5(tab, cal).markdown()
     with pytest.raises(ValueError, match="no calibration trial"):
-        harness.calibrate([{**row("calibration", 0, 1, (0.2, 0.8)), "error": "PhysicsFailure: x"}])
-    kinds = [s.kind for s in harness.specs(4, 2, 3, 0)]
+        imet.calibrate([{**row("calibration", 0, 1, (0.2, 0.8)), "error": "PhysicsFailure: x"}])
+    kinds = [s.kind for s in itr.specs(4, 2, 3, 0)]
     assert kinds == ["perception"] * 4 + ["calibration"] * 2 + ["ironing"] * 3 + ["flat"]
-    assert [s.wrinkles for s in harness.specs(4, 0, 0, 0)[:4]] == [1, 1, 2, 2]
+    assert [s.wrinkles for s in itr.specs(4, 0, 0, 0)[:4]] == [1, 1, 2, 2]
 
 
 def _evaluate(tmp_path, *overrides):
     from conftest import compose_evaluate
 
-    return harness.run(compose_evaluate("iron", tmp_path, *overrides))
+    return itr.run(compose_evaluate("iron", tmp_path, *overrides))
 
 
 def test_harness_rejects_bad_settings_before_running(tmp_path):
@@ -168,17 +171,17 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
 
     args = ["iron.perception_trials=1", "iron.calibration_trials=1", "iron.ironing_trials=1", "iron.max_iterations=1",
             "iron.ironing_bands=[calibrated]"]  # fmt: skip
-    page = _evaluate(tmp_path, *args)
+    _evaluate(tmp_path, *args)
     m = json.loads((tmp_path / "metrics.json").read_text())
-    assert page.exists() and (tmp_path / "figure_7_10_calibrated.png").exists()
+    assert (tmp_path / "index.html").exists() and (tmp_path / "figure_7_10_calibrated.png").exists()
     assert m["table_7_5"]["trials"] == 1 and len(m["table_7_6"]["calibrated"][0]["iterations"]) == 2
     it = m["table_7_6"]["calibrated"][0]["iterations"][0]
     assert it["ironing"]["completed"] and it["ironing"]["force_mean_N"] == pytest.approx(-20, abs=5)
-    assert it["off_board_share"] < harness.OFF_BOARD_LIMIT
+    assert it["off_board_share"] < icfg.OFF_BOARD_LIMIT
     assert it["ironing"]["deepest_node_below_top_m"] < IroningSceneConfig().board_tunnel_tolerance
     stop, last = m["table_7_6"]["calibrated"][0]["stop"], m["table_7_6"]["calibrated"][0]["iterations"][-1]
     assert stop in {"iteration limit", "no path", "zero wrinkleness", "garment off the board"}  # not a physics failure
-    assert (stop == "garment off the board") == (last["off_board_share"] > harness.OFF_BOARD_LIMIT)
+    assert (stop == "garment off the board") == (last["off_board_share"] > icfg.OFF_BOARD_LIMIT)
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines

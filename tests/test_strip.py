@@ -12,12 +12,11 @@ import cv2
 import h5py
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from datasets.schema import midline_on_mask, open_checked, validate_strip
 from datasets.splits import load_split, make_split
-from synth.config import ConfigError, StripConfig, check
-from synth.strip import FRAME_PARAMS, TRAJECTORY_PARAMS
+from synth.config import ConfigError, check
+from synth.scenes.strip import FRAME_PARAMS, TRAJECTORY_PARAMS
 from tests.conftest import ROOT, compose_synth, run_synth
 from tests.test_writer import sha
 
@@ -211,7 +210,7 @@ def test_tiny_renderer_row_shift_makes_the_table_plane_exact():
     """Backprojected table pixels lie on the table plane within 50 um (without the shift of
     `pipelines.geometry.TINY_RENDERER_ROW_SHIFT` they were off by 0.5-2.5 mm)."""
     from pipelines.geometry import backproject
-    from synth import strip
+    from synth.scenes import strip
 
     cfg = strip.plain(compose_synth(["dataset=strip"]).dataset)
     td = strip.sample_trajectory(cfg, 0, np.random.default_rng(0))
@@ -231,10 +230,8 @@ def test_tiny_renderer_row_shift_makes_the_table_plane_exact():
     np.testing.assert_allclose(table, -strip.TABLE_DEPTH, atol=5e-5)
 
 
-def test_yaml_and_schema_defaults_agree_and_bad_values_name_the_key(tmp_path):
+def test_bad_values_name_the_key(tmp_path):
     cfg = compose_synth(["dataset=strip"])
-    yaml_ds = OmegaConf.to_container(cfg.dataset, resolve=True)
-    assert yaml_ds == OmegaConf.to_container(OmegaConf.structured(StripConfig))
     check(cfg)
     for override, key in [
         ("dataset.cloth.visual_nodes=[240,3]", "visual_nodes"),

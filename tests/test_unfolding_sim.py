@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evaluation.trials import pool_map
-from evaluation.unfolding import TrialSpec, _run_one, stage_table, trial_specs
-from synth.garments import CATEGORIES, _simple, draw_garment
-from synth.unfolding import SceneConfig, UnfoldWorld
+from evaluation.harness import pool_map
+from evaluation.unfold.metrics import stage_table
+from evaluation.unfold.trials import TrialSpec, run_one, trial_specs
+from synth.replay.garments import CATEGORIES, _simple, draw_garment
+from synth.replay.unfold import SceneConfig, UnfoldWorld
 
 
 @pytest.mark.parametrize("category", CATEGORIES)
@@ -61,7 +62,7 @@ def test_fold_hides_area_and_layer_map_counts_the_flap_twice():
 
 def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them():
     spec = TrialSpec("skirt", 0, "colour", "ours", 0, 1)
-    rows = list(pool_map(_run_one, [(spec, SceneConfig(), False)] * 2, 2))
+    rows = list(pool_map(run_one, [(spec, SceneConfig(), False)] * 2, 2))
     a, b = (dict(r) for r in rows)
     for r in (a, b):
         r.pop("seconds")
@@ -79,7 +80,8 @@ def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them()
 
 
 def test_coverage_table_means_over_the_valid_trials():
-    from evaluation.unfolding import _md_coverage, coverage_table
+    from evaluation.unfold.metrics import coverage_table
+    from evaluation.unfold.report import coverage_table as coverage_md
 
     def row(method, folded, after, reason="", error=""):
         return {"spec": {"method": method, "variant": "3d"}, "coverage_flat": 2.0, "coverage_folded": folded,
@@ -91,15 +93,15 @@ def test_coverage_table_means_over_the_valid_trials():
     assert t["trials"] == 3 and t["folded"] == pytest.approx((0.6 + 0.5 + 0.5) / 3)
     assert t["after_first"] == pytest.approx((0.8 + 0.9) / 2) and t["end"] == pytest.approx((0.7 + 0.5 + 0.9) / 3)
     assert (t["actions"], t["plan_unfolded"], t["off_table"], t["other_errors"]) == (1.0, 1, 1, 0)
-    assert "| ours | 3d | 3 | 0.53 | 0.85 | 0.70 | 1.0 | 1 | 1 | 0 |" in _md_coverage([t])
+    assert "| ours | 3d | 3 | 0.53 | 0.85 | 0.70 | 1.0 | 1 | 1 | 0 |" in coverage_md([t]).markdown()
 
 
 def _evaluate(tmp_path, *overrides):
     from conftest import compose_evaluate
 
-    from evaluation import unfolding
+    from evaluation.unfold.trials import run
 
-    return unfolding.run(compose_evaluate("unfold", tmp_path, *overrides))
+    return run(compose_evaluate("unfold", tmp_path, *overrides))
 
 
 def test_harness_rejects_unknown_categories_variants_and_methods(tmp_path):
@@ -114,9 +116,9 @@ def test_harness_writes_the_tables_and_overlays_and_resumes(tmp_path):
     import json
 
     args = ["unfold.categories=[skirt]", "unfold.trials_7_3=1", "unfold.trials_7_4=0", "unfold.workers=2"]
-    page = _evaluate(tmp_path, *args)
+    _evaluate(tmp_path, *args)
     m = json.loads((tmp_path / "metrics.json").read_text())
-    assert page.exists() and (tmp_path / "overlays.png").exists()
+    assert (tmp_path / "index.html").exists() and (tmp_path / "overlays.png").exists()
     assert set(m["tables"]) == {"7.3/colour/thesis", "7.3/colour/ours", "7.3/3d/thesis", "7.3/3d/ours"}
     assert [(t["method"], t["variant"]) for t in m["coverage"]] == [("thesis", "colour"), ("thesis", "3d"), ("ours", "colour"),
                                                                      ("ours", "3d")]  # fmt: skip

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from datasets.schema import open_checked, validate_hanging
-from synth.hanging import PARAM_NAMES
+from synth.scenes.hanging import PARAM_NAMES
 from tests.conftest import FAST, ROOT, run_synth
 
 BASE = ["num_examples=4", "shard_size=2", "seed=9", *FAST]

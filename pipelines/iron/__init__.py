@@ -1,7 +1,7 @@
 """Ironing perception and control (thesis chapter 5): `segmentation` (RANSAC planes, k-means,
 Euclidean clustering), `descriptors` (normals, WiLD, RSD), `path` (wrinkle mask, top view,
 cleaning, skeleton path, waypoints), `plan` (`plan_ironing`), `controller` (eq. 5.6). No
-simulator here: the simulated ironing scene is `synth.ironing`, its replay harness
+simulator here: the simulated ironing scene is `synth.replay.iron`, its replay harness
 `evaluation.ironing` (`python evaluate.py task=iron`)."""
 
 from pipelines.iron.controller import ControllerConfig, IroningController

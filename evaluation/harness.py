@@ -1,0 +1,155 @@
+"""Resumable trial runs with provenance, shared by the replay harnesses.
+
+A report folder holds ``trials.jsonl`` (one JSON line per finished trial, appended and flushed
+as each ends, so a killed run continues where it stopped and ends with the same rows) and
+``manifest.json``: one entry per run that added rows, with its code revision, the hash of the
+*row config* (the settings that decide a row's content: the replay world's and controller's,
+not the trial counts or worker count) and how many rows it added, in file order. Resuming
+refuses rows of another row config or revision unless ``resume=any`` (then the manifest still
+says which rows came from where). Every trial runs in a fresh spawned process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from evaluation.config import ConfigError
+
+log = logging.getLogger(__name__)
+
+ROOT = Path(__file__).resolve().parent.parent
+TRIALS, MANIFEST, RUN = "trials.jsonl", "manifest.json", "run.json"
+
+
+def revision() -> str:
+    """The code's git revision; ``+dirty.<hash>`` when tracked files outside ``reports/``
+    differ from it (the hash of that diff, so two different dirty trees never compare equal)."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10).stdout
+        diff = subprocess.run(["git", "diff", "HEAD", "--", ".", ":!reports"], cwd=ROOT, capture_output=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    rev = rev.strip() or "unknown"
+    return f"{rev}+dirty.{hashlib.sha256(diff).hexdigest()[:8]}" if diff else rev
+
+
+def config_hash(config: dict) -> str:
+    """sha256 (16 hex digits) of a JSON-able config, key order ignored."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def command_line() -> str:
+    return " ".join(["python", Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
+
+
+def load_rows(path: Path, key: Callable[[dict], str]) -> dict[str, dict]:
+    """The rows already in ``path`` by ``key(row)``; a last line cut by a kill is skipped."""
+    done: dict[str, dict] = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            done[key(row)] = row
+    return done
+
+
+def read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def pool_map(fn: Callable, items: list, workers: int) -> Iterator:
+    """``fn`` over ``items`` in fresh spawned processes, one item per process: PyBullet's
+    self-collision leaks state between connections of one process (the same unfolding trial
+    run twice in one process differed in the 4th digit of its coverage), so every trial gets a
+    new process; results come back in completion order."""
+    from multiprocessing import get_context
+
+    with get_context("spawn").Pool(max(1, workers), maxtasksperchild=1) as pool:
+        yield from pool.imap_unordered(fn, items)
+
+
+class TrialLog:
+    """``out/trials.jsonl`` with its manifest. ``key(row)`` identifies a row's trial;
+    ``row_config`` is what decides a row's content; ``resume`` is ``same`` or ``any``."""
+
+    def __init__(self, out: Path, key: Callable[[dict], str], row_config: dict, resume: str = "same"):
+        self.out, self.key, self.resume = Path(out), key, resume
+        self.path, self.manifest_path = self.out / TRIALS, self.out / MANIFEST
+        self.row_config, self.hash, self.revision = row_config, config_hash(row_config), revision()
+        self.done = load_rows(self.path, key)
+        self.manifest = read_json(self.manifest_path) or {"runs": []}
+        self._check()
+        self._run: dict | None = None
+
+    def _check(self) -> None:
+        if not self.done or self.resume == "any":
+            return
+        runs = self.manifest["runs"]
+        if not runs:
+            raise ConfigError(f"{self.path} holds {len(self.done)} rows but no {MANIFEST} says which code and config made them; "
+                              "pass resume=any to keep them, or use another out=")  # fmt: skip
+        other = [r for r in runs if r.get("rows") and (r["config_hash"] != self.hash or r["revision"] != self.revision)]
+        if other:
+            r = other[0]
+            raise ConfigError(f"{self.path}: {r['rows']} rows were made by revision {r['revision']} with row config {r['config_hash']}, "
+                              f"this run is revision {self.revision} with row config {self.hash}; pass resume=any to keep them "
+                              "(the manifest records both), or use another out=")  # fmt: skip
+
+    def run(self, specs: list, spec_key: Callable, fn: Callable, args: Callable, workers: int) -> dict[str, dict]:
+        """Run the trials of ``specs`` without a row (``args(spec)`` is what ``fn`` gets, in a
+        fresh process each), appending each row as it ends; returns every row by key."""
+        todo = [s for s in specs if spec_key(s) not in self.done]
+        log.info("%s: %d trials to run, %d already done", self.out, len(todo), len(specs) - len(todo))
+        if not todo:
+            return self.done
+        self.out.mkdir(parents=True, exist_ok=True)
+        with self.path.open("a") as fh:
+            for row in pool_map(fn, [args(s) for s in todo], workers):
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
+                self.done[self.key(row)] = row
+                self._count()
+                log.info("trial %s done %s", self.key(row), row.get("error", ""))
+        return self.done
+
+    def _count(self) -> None:
+        if self._run is None:
+            self._run = {"revision": self.revision, "config_hash": self.hash, "config": self.row_config, "rows": 0,
+                         "command": command_line(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+            self.manifest["runs"].append(self._run)
+        self._run["rows"] += 1
+        write_json_atomic(self.manifest_path, self.manifest)
+
+    def rows(self, specs: list, spec_key: Callable) -> list[dict]:
+        """The rows of ``specs`` that exist, in the order of ``specs``."""
+        return [self.done[spec_key(s)] for s in specs if spec_key(s) in self.done]
+
+
+def write_run(out: Path, task: str, config: dict, seconds: float | None = None) -> dict:
+    """``out/run.json``: the task, the command, the resolved config, the revision and the
+    generator; what `make report` rebuilds a report from."""
+    from datasets.provenance import generator_string
+
+    run = {"task": task, "command": command_line(), "config": config, "revision": revision(), "generator": generator_string(),
+           "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+    if seconds is not None:
+        run["seconds"] = round(seconds, 1)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / RUN, run)
+    return run

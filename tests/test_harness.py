@@ -1,0 +1,108 @@
+"""The shared evaluation layer: typed task configs, resumable trials with provenance, tables,
+and rebuilding the committed reports."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT, compose_evaluate
+
+from evaluation.config import ConfigError
+from evaluation.harness import MANIFEST, TRIALS, TrialLog, config_hash
+from evaluation.tables import Table
+
+
+def _square(args):
+    spec, k = args
+    return {"spec": spec, "value": spec * k}
+
+
+@pytest.mark.parametrize("task", ["hang", "unfold", "iron"])
+def test_every_task_config_composes_and_passes_its_checks(task, tmp_path):
+    import importlib
+
+    cfg = compose_evaluate(task, tmp_path)
+    assert cfg.task == task and cfg.resume == "same"
+    importlib.import_module(f"evaluation.{task}.config").check(cfg)
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["task=unfold", "unfold.workers=two"], "unfold.workers"),
+        (["task=iron", "iron.max_iterations=many"], "iron.max_iterations"),
+        (["task=unfold", "unfold.scene.max_edg=0.04"], "unfold.scene.max_edg"),
+        (["task=iron", "+iron.scene.max_edg=0.04"], "iron.scene.max_edg"),
+        (["task=unfold", "unfold.trials_7_3=-5"], "unfold.trials_7_3"),
+        (["task=iron", "iron.scene.image_size=[1,2,3]"], "iron.scene.image_size"),
+        (["task=iron", "iron.controller.target_force=20"], "iron.controller.target_force"),
+        (["task=unfold", "resume=sometimes"], "resume"),
+        (["release.episodes=-1"], "release.episodes"),
+    ],
+)
+def test_bad_evaluate_settings_fail_before_any_trial_naming_the_key(overrides, key, tmp_path):
+    out = tmp_path / "r"
+    r = subprocess.run([sys.executable, "evaluate.py", *overrides, f"out={out}"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and key in r.stderr, r.stderr[-1500:]
+    assert not (out / TRIALS).exists()
+
+
+def test_trial_log_resumes_and_refuses_rows_of_another_config_or_revision(tmp_path, monkeypatch):
+    key = lambda row: str(row["spec"])  # noqa: E731
+    log = TrialLog(tmp_path, key, {"k": 2})
+    done = log.run([1, 2, 3], str, _square, lambda s: (s, 2), workers=2)
+    assert sorted(r["value"] for r in done.values()) == [2, 4, 6]
+    manifest = json.loads((tmp_path / MANIFEST).read_text())
+    (run,) = manifest["runs"]
+    assert run["rows"] == 3 and run["config_hash"] == config_hash({"k": 2}) and run["revision"] == log.revision
+    lines = (tmp_path / TRIALS).read_text().splitlines()
+    # the same config and revision: resumed, only the missing trial runs
+    again = TrialLog(tmp_path, key, {"k": 2})
+    again.run([1, 2, 3, 4], str, _square, lambda s: (s, 2), workers=1)
+    assert (tmp_path / TRIALS).read_text().splitlines()[:3] == lines and len(again.done) == 4
+    with pytest.raises(ConfigError, match="row config"):
+        TrialLog(tmp_path, key, {"k": 3})
+    monkeypatch.setattr("evaluation.harness.revision", lambda: "0123abcd")
+    with pytest.raises(ConfigError, match="revision 0123abcd"):
+        TrialLog(tmp_path, key, {"k": 2})
+    kept = TrialLog(tmp_path, key, {"k": 3}, resume="any")
+    assert len(kept.done) == 4
+    # rows without a manifest are refused too
+    (tmp_path / MANIFEST).unlink()
+    with pytest.raises(ConfigError, match="no manifest.json"):
+        TrialLog(tmp_path, key, {"k": 2})
+
+
+def test_table_renders_markdown_and_html_and_checks_its_rows():
+    t = Table(["stage", "skirt", "all"], title="T <1>")
+    t.add(["segmentation", 100.0, 93.3])
+    t.add(["segmentation, thesis", 80, None], emphasis=True)
+    md = t.markdown()
+    assert "| segmentation | 100 | 93.3 |" in md and "| *segmentation, thesis* | 80 |  |" in md
+    h = t.html()
+    assert "<h3>T &lt;1&gt;</h3>" in h and "<tr class='thesis'><td>segmentation, thesis</td><td>80</td><td></td></tr>" in h
+    with pytest.raises(ValueError, match="needs 3 cells, got 2"):
+        t.add(["x", 1])
+
+
+def test_make_report_rebuilds_the_committed_reports_without_running_a_trial(tmp_path):
+    from evaluation.report import main
+
+    for name in ("unfold", "iron", "iron_soft"):
+        shutil.copytree(ROOT / "reports" / name, tmp_path / name, ignore=shutil.ignore_patterns("*.png", "index.html", "tables.md"))
+    before = {p.name: p.read_bytes() for p in (tmp_path / "unfold").iterdir() if p.name in (TRIALS, MANIFEST, "run.json")}
+    assert main([str(tmp_path)]) == 0
+    assert {p.name: p.read_bytes() for p in (tmp_path / "unfold").iterdir() if p.name in before} == before  # no trial ran
+    for name in ("unfold", "iron", "iron_soft"):
+        assert (tmp_path / name / "index.html").exists()
+        committed = (ROOT / "reports" / name / "tables.md").read_text()
+        assert (tmp_path / name / "tables.md").read_text() == committed
+        m = json.loads((tmp_path / name / "metrics.json").read_text())
+        assert m["revision"] and m["config"]["task"] in ("unfold", "iron") and m["summary"]
+    assert (tmp_path / "iron" / "figure_7_10_thesis.png").read_bytes()[:4] == b"\x89PNG"
+    index = (tmp_path / "index.html").read_text()
+    assert "iron_soft/index.html" in index and "table 7.4 pick_place" in index
