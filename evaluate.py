@@ -1,5 +1,5 @@
 """Run one evaluation harness and write `reports/<name>/` (index.html, metrics.json, run.json,
-tables.md, PNGs; trials.jsonl and manifest.json for the replays).
+PNGs; for the replays also tables.md, trials.jsonl and manifest.json).
 
     python evaluate.py task=hang classifier=runs/hangnet_classification/checkpoints/best.ckpt \
         trajectory=runs/hangnet_trajectory/checkpoints/best.ckpt          # -> reports/hang/

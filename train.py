@@ -5,7 +5,7 @@
     python train.py experiment=hangnet_trajectory trainer=gpu
     python train.py experiment=hangnet_classification ckpt_path=last     # resume
 
-Outputs in ``runs/<run_name>/``: checkpoints/{best-*.ckpt,last.ckpt}, tensorboard/,
+Outputs in ``runs/<run_name>/``: checkpoints/{best.ckpt,last.ckpt}, tensorboard/,
 metrics.json (the test metrics of the best checkpoint), .hydra/ (the composed config).
 """
 

@@ -11,19 +11,15 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from datasets.hanging_datamodule import HangingDataModule  # noqa: E402
-from models.hangnet import INPUT_SHAPE, HangNet  # noqa: E402
-from models.lit_hangnet import HangNetModule  # noqa: E402
+from datasets.hanging_datamodule import HangingDataModule
+from models.hangnet import INPUT_SHAPE, HangNet
+from models.lit_hangnet import HangNetModule
 
 
 def train_steps(module: HangNetModule, opt, batches, steps: int) -> float:
@@ -34,7 +30,7 @@ def train_steps(module: HangNetModule, opt, batches, steps: int) -> float:
         if k == 3:  # warm-up: worker start, allocator
             n, t0 = 0, time.perf_counter()
         batch = next(it)
-        loss = module._loss(module(batch["depth"]), batch["fell"])
+        loss = module.loss(module(batch["depth"]), batch["fell"])
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -13,13 +13,9 @@ floor (``scene_cloud``) (target: WiLD voxel <= 1 s, the chain <= 5 s on 2 cores)
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 
 def garment_cloud(n: int, seed: int = 0) -> np.ndarray:

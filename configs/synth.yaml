@@ -2,7 +2,7 @@
 # python -m synth dataset=strip num_trajectories=T seed=S out=FILE.h5 workers=K [backgrounds_dir=DIR]
 # Every top-level default, unit and type is in synth.config.SynthConfig (registered as
 # synth_schema); the scenes' are in synth.config.HangingConfig and StripConfig, selected by
-# configs/dataset/*.yaml. See README "Synthesis". This file holds only the composition and
+# configs/dataset/*.yaml (docs/writer.md). This file holds only the composition and
 # Hydra's own settings.
 defaults:
   - synth_schema

@@ -66,7 +66,7 @@ class HangingDataModule(L.LightningDataModule):
             }
 
     def _loader(self, part: str, shuffle: bool) -> DataLoader:
-        ds = HangingDataset(self.path, self.split[part])
+        ds = HangingDataset(self.path, indices=self.split[part])
         sampler = EpochShuffle(len(ds), self.seed) if shuffle else None
         return DataLoader(
             ds, batch_size=self.batch_size, sampler=sampler, num_workers=self.num_workers,

@@ -2,7 +2,8 @@
 
 A report folder holds ``trials.jsonl`` (one JSON line per finished trial, appended and flushed
 as each ends, so a killed run continues where it stopped and ends with the same rows) and
-``manifest.json``: one entry per run that added rows, with its code revision, the hash of the
+``manifest.json``: one entry per run that added rows, with its code revision, its environment
+(library versions, CPU: simulated rows are deterministic per machine and library build), the hash of the
 *row config* (the settings that decide a row's content: the replay world's and controller's,
 not the trial counts or worker count) and how many rows it added, in file order. Resuming
 refuses rows of another row config or revision unless ``resume=any`` (then the manifest still
@@ -39,6 +40,26 @@ def revision() -> str:
         return "unknown"
     rev = rev.strip() or "unknown"
     return f"{rev}+dirty.{hashlib.sha256(diff).hexdigest()[:8]}" if diff else rev
+
+
+def environment() -> dict:
+    """What besides the code and config can change a simulated row's last bits (and then, as a
+    cloth's motion amplifies them, its values): the Python and library versions, the machine."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    env = {"python": platform.python_version(), "machine": platform.machine()}
+    for dist in ("numpy", "scipy", "pybullet", "opencv-python-headless", "scikit-image", "torch"):
+        try:
+            env[dist] = version(dist)
+        except PackageNotFoundError:
+            env[dist] = None
+    try:
+        cpu = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("model name")]
+        env["cpu"] = cpu[0] if cpu else platform.processor()
+    except OSError:
+        env["cpu"] = platform.processor()
+    return env
 
 
 def config_hash(config: dict) -> str:
@@ -131,7 +152,8 @@ class TrialLog:
     def _count(self) -> None:
         if self._run is None:
             self._run = {"revision": self.revision, "config_hash": self.hash, "config": self.row_config, "rows": 0,
-                         "command": command_line(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+                         "command": command_line(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                         "environment": environment()}  # fmt: skip
             self.manifest["runs"].append(self._run)
         self._run["rows"] += 1
         write_json_atomic(self.manifest_path, self.manifest)
@@ -147,7 +169,7 @@ def write_run(out: Path, task: str, config: dict, seconds: float | None = None) 
     from datasets.provenance import generator_string
 
     run = {"task": task, "command": command_line(), "config": config, "revision": revision(), "generator": generator_string(),
-           "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+           "environment": environment(), "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     if seconds is not None:
         run["seconds"] = round(seconds, 1)
     out.mkdir(parents=True, exist_ok=True)

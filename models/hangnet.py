@@ -1,7 +1,7 @@
 """HangNet (thesis section 3.4): a small CNN on a preprocessed depth image.
 
 Input: (B, 1, 180, 240) float32, the metric depth clipped at 2 m and scaled to [-1, 1]
-(`pipelines.hang.preprocess`). Trunk (SPEC section 1, the authors' code):
+(`preprocess` below, which the LightningModule and `pipelines.hang.HangPredictor` both apply). Trunk (the thesis and the authors' code):
 
     set 1: conv3x3(16, same) ELU, conv3x3(16, same) ELU, maxpool 2
     set 2: conv3x3(32, valid) ELU, maxpool 2
@@ -70,7 +70,7 @@ def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters() if p.requires_grad)
 
 
-#: Preprocessing constants (SPEC section 1), also written into exported model.json.
+#: Preprocessing constants (the authors' code), also written into exported model.json.
 CLIP_M = 2.0
 INPUT_HW = (180, 240)
 

@@ -62,7 +62,7 @@ class HangNetModule(L.LightningModule):
             return batch["com_trajectory"][:, self.hparams.target_step]
         return batch["com_trajectory"]
 
-    def _loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         if self.net.head == "classification":
             w = self.class_w[y.long()]
             loss = nn.functional.binary_cross_entropy_with_logits(out, y, weight=w)
@@ -75,7 +75,7 @@ class HangNetModule(L.LightningModule):
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
         out = self(batch["depth"])
         y = self._target(batch)
-        loss = self._loss(out, y)
+        loss = self.loss(out, y)
         self.log(f"{stage}/loss", loss, prog_bar=stage != "test", on_epoch=True, on_step=stage == "train", batch_size=len(y))
         if self.net.head == "classification" and stage != "train":
             p = torch.sigmoid(out)

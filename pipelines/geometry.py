@@ -2,7 +2,7 @@
 
 This module needs no simulator (numpy only), so `synth/` and `pipelines/` both import it.
 
-Conventions (DESIGN.md): camera frames follow OpenCV (x right, y down, z forward); a pose
+Conventions: camera frames follow OpenCV (x right, y down, z forward); a pose
 ``A_from_B`` is a 4x4 homogeneous matrix that maps points in frame B to frame A; all lengths
 are metres, all angles radians.
 """

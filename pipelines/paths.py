@@ -28,7 +28,7 @@ import numpy as np
 
 
 class PathType(IntEnum):
-    """The strip dataset's ``path_type`` codes (DESIGN.md, strip version 1)."""
+    """The strip dataset's ``path_type`` codes (strip schema version 1, `datasets/README.md`)."""
 
     triangular = 0
     circular = 1

@@ -92,7 +92,7 @@ class HangerConfig:
     profile: float = 0.04  # m, square section of the extrusion
     span_y: list[float] = field(default_factory=lambda: [-0.54, 0.50])
     span_x: list[float] = field(default_factory=lambda: [-0.27, 0.25])
-    friction: Dist = _d(0.25, 0.08, 0.05, 0.6)  # lateralFriction (rigid side of the product); calibrated, see README
+    friction: Dist = _d(0.25, 0.08, 0.05, 0.6)  # lateralFriction (rigid side of the product); calibrated, see docs/hang.md
     x: Dist = _d(0.0, 0.01, -0.03, 0.03)
     y: Dist = _d(0.0, 0.01, -0.03, 0.03)
     z: Dist = _d(0.0, 0.01, -0.03, 0.03)
@@ -101,7 +101,7 @@ class HangerConfig:
 
 @dataclass
 class CameraConfig:
-    """Fixed pinhole camera (SPEC section 1): Blender pose plus jitter of its position (m) and
+    """Fixed pinhole camera (thesis 3.3): Blender pose plus jitter of its position (m) and
     of each Euler angle (rad)."""
 
     width: int = 320
@@ -166,7 +166,7 @@ class PhysicsChecks:
 
 @dataclass
 class HangingConfig:
-    """The hanging scene (SPEC section 1). The ``thesis`` preset uses the means of the bounded
+    """The hanging scene (thesis 3.3). The ``thesis`` preset uses the means of the bounded
     normals only; ``preset=randomized`` draws them."""
 
     name: str = "hanging"
@@ -292,7 +292,7 @@ class StripChecks:
 
 @dataclass
 class StripConfig:
-    """The strip-folding scene (SPEC section 4, thesis 6.4.1). Every bounded normal is drawn
+    """The strip-folding scene (thesis 6.4.1). Every bounded normal is drawn
     under both presets (domain randomisation is the thesis's method for this dataset) and
     stored per frame under ``params/``."""
 

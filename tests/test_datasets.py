@@ -76,3 +76,15 @@ def test_readers_refuse_foreign_and_truncated_files(tiny_hanging, tmp_path):
         HangingDataset(tmp_path / "missing.h5")
     with pytest.raises(ValueError, match="indices"):
         HangingDataset(tiny_hanging, indices=[0, 6])
+
+
+def test_hanging_reader_selects_a_saved_split_like_the_strip_reader(tiny_hanging):
+    split = load_split(tiny_hanging)
+    for part in ("train", "val", "test"):
+        ds = HangingDataset(tiny_hanging, split=part)
+        assert ds.indices.tolist() == split[part].tolist()
+        assert [int(ds[i]["index"]) for i in range(len(ds))] == split[part].tolist()
+    with pytest.raises(ValueError, match="split must be one of"):
+        HangingDataset(tiny_hanging, split="holdout")
+    with pytest.raises(ValueError, match="not both"):
+        HangingDataset(tiny_hanging, split="train", indices=[0])

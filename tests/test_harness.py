@@ -106,3 +106,15 @@ def test_make_report_rebuilds_the_committed_reports_without_running_a_trial(tmp_
     assert (tmp_path / "iron" / "figure_7_10_thesis.png").read_bytes()[:4] == b"\x89PNG"
     index = (tmp_path / "index.html").read_text()
     assert "iron_soft/index.html" in index and "table 7.4 pick_place" in index
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("report, key", [("unfold", "skirt/12/3d/ours/0"), ("iron", "ironing/0/1/0/thesis")])
+def test_a_committed_trial_reruns_to_its_row(report, key):
+    """Slow (10-15 s each) and machine-bound: rows are deterministic per machine, and a last-bit
+    difference in the settled cloth grows along a trial (docs/unfold.md, "Reproducing a row")."""
+    from evaluation.diagnostics.rerun import differences, rerun, without_timing
+
+    old, new = rerun(ROOT / "reports" / report, key)
+    diff, extra = differences(without_timing(old), without_timing(new))
+    assert diff == [] and set(extra) <= {"observations"}

@@ -114,7 +114,7 @@ def test_watershed_keeps_the_two_levels_apart_and_medians_are_exact():
     h = folded_map(noise=0.0002)
     c = cluster_heights(h, h > 0)
     assert c.labels.max() >= 2
-    # the SPEC's histogram equalisation spreads 0.2 mm of noise over each level: no marker survives
+    # the published histogram equalisation spreads 0.2 mm of noise over each level: no marker survives
     assert cluster_heights(h, h > 0, equalize=True).labels.max() == 1
     assert c.medians[c.highest] == pytest.approx(2 * LAYER, abs=5e-4)
     assert 60 <= c.highest_point[1] < 90

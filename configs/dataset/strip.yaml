@@ -1,4 +1,4 @@
-# The strip-folding scene (SPEC section 4, thesis 6.4.1). Every default, unit and type is in
+# The strip-folding scene (thesis 6.4.1). Every default, unit and type is in
 # synth.config.StripConfig (registered as strip_schema); this file selects that schema and
 # holds only values that differ from its defaults.
 defaults:

@@ -2,7 +2,7 @@
 Euclidean clustering), `descriptors` (normals, WiLD, RSD), `path` (wrinkle mask, top view,
 cleaning, skeleton path, waypoints), `plan` (`plan_ironing`), `controller` (eq. 5.6). No
 simulator here: the simulated ironing scene is `synth.replay.iron`, its replay harness
-`evaluation.ironing` (`python evaluate.py task=iron`)."""
+`evaluation.iron` (`python evaluate.py task=iron`)."""
 
 from pipelines.iron.controller import ControllerConfig, IroningController
 from pipelines.iron.descriptors import normals, rsd, wild

@@ -1,4 +1,4 @@
-"""The ironing controller (thesis 5.4, eq. 5.6; SPEC section 3), independent of any simulator:
+"""The ironing controller (thesis 5.4, eq. 5.6), independent of any simulator:
 a robot calls `IroningController.step` every control period with the tool's position and the
 measured force, and moves the tool by the returned displacement.
 

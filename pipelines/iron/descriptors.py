@@ -1,4 +1,4 @@
-"""Surface descriptors of the ironing perception (thesis 5.2; SPEC section 3): normals by radius
+"""Surface descriptors of the ironing perception (thesis 5.2): normals by radius
 PCA, WiLD (eq. 5.4) and the RSD baseline (Marton et al. 2010, as PCL's RSDEstimation).
 
 Points are (N, 3) float metres in one frame; normals are unit vectors oriented towards

@@ -1,4 +1,4 @@
-"""From WiLD values to an ironing path (thesis 5.3; SPEC section 3).
+"""From WiLD values to an ironing path (thesis 5.3).
 
 Points are (N, 3) metres in the board frame (z along the board normal, away from it). Steps:
 the wrinkle mask (eq. 5.5: WiLD min-max normalised, soft wrinkles inside (low, high)); a top
@@ -39,7 +39,7 @@ def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND, normalise
     ``normalise`` "minmax" (the thesis: between the extreme values) or "percentile" (ours:
     between the 1st and 99th percentiles, unclipped, so that one outlying point cannot move the
     band: in the replay one point at WiLD 0.16, the next at 0.35, moved a scan's JSI from 0.50
-    to 0.23; README "Ironing")."""
+    to 0.23; docs/iron.md)."""
     check_normalise(normalise)
     v = np.asarray(values, float)
     ok = np.isfinite(v)

@@ -1,4 +1,4 @@
-"""Garment Segmentation of the ironing perception (thesis 5.2; SPEC section 3).
+"""Garment Segmentation of the ironing perception (thesis 5.2).
 
 Input: an (N, 3) cloud in metres in a frame whose ``up`` direction points away from the floor
 (the robot base frame; default +z), and optionally (N, 3) RGB colours (uint8 or floats in

@@ -1,4 +1,4 @@
-"""Garment Clustering Stage (thesis 4.4; SPEC section 2).
+"""Garment Clustering Stage (thesis 4.4).
 
 On the garment's pixels of the height map: heights normalised to [0, 1] (the thesis's 8-bit
 depth image), total-variation denoising (Chambolle, weight 0.05), histogram equalisation
@@ -8,12 +8,12 @@ heights in metres. The highest region is the one with the highest median; its hi
 is the highest denoised pixel in it.
 
 Histogram equalisation is off by default (``equalize=False``), a measured deviation from
-SPEC: equalising spreads each height level over its share of the 0-255 range, so sensor noise
+the authors' code: equalising spreads each height level over its share of the 0-255 range, so sensor noise
 of 0.1 mm on a 4 mm layer step already pushes the disk-5 gradient above 10 everywhere and
 no marker survives (the whole garment becomes one region; `tests/test_unfold.py` keeps a case).
 Without it the thesis's marker rule works on noisy maps, over-segmenting flat layers into
 several regions of equal median, which bumpiness tolerates. ``equalize=True`` restores the
-SPEC order; the unfolding harness reports clustering with both.
+published order; the unfolding harness reports clustering with both.
 
 Speed (end to end: ``bench/plan_unfold.py``; the per-step factors below come from one
 profiling session, not a kept benchmark): TV denoising in float32 (2.7x faster than float64, same

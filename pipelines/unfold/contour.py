@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-RDP_EPSILON = 0.010  # x perimeter (SPEC section 2)
+RDP_EPSILON = 0.010  # x perimeter (the authors' code)
 
 
 def largest_blob(mask: np.ndarray) -> np.ndarray:

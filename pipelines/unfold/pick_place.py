@@ -1,4 +1,4 @@
-"""Garment Pick and Place Points Stage (thesis 4.5, eqs. 4.1-4.4; SPEC section 2).
+"""Garment Pick and Place Points Stage (thesis 4.5, eqs. 4.1-4.4).
 
 All coordinates are (row, col) pixels of the height map. Candidate paths run from the
 highest point of the highest region to the midpoint of every edge of the simplified contour;

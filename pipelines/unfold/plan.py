@@ -108,7 +108,7 @@ def plan_unfold(
     ``min_region_share`` (ours, off by default: the thesis acts on any layer step) is a
     stopping rule: when the highest region covers less than this share of the garment's area
     the garment counts as unfolded (a crumple, not a fold; later actions on crumples undid
-    the first action's gain in the replay, README "Unfolding").
+    the first action's gain in the replay, docs/unfold.md).
     An empty mask raises ValueError; a map without a layer step gives ``unfolded=True``."""
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")

@@ -1,4 +1,4 @@
-"""Garment Segmentation Stage (thesis 4.3; SPEC section 2), both variants.
+"""Garment Segmentation Stage (thesis 4.3), both variants.
 
 - colour: RGB -> HSV, 5x5 Gaussian blur, Otsu on S (keep high) and on V (keep low), AND,
   morphological close (5x5, 5 iterations) then open (5x5, 8 iterations). A garment darker
@@ -27,7 +27,7 @@ import numpy as np
 from pipelines.geometry import Intrinsics, backproject
 from pipelines.planes import Plane, check_points, fit_plane, largest_cluster, plane_frame, voxel_indices
 
-#: 3D variant (SPEC section 2, the authors' code).
+#: 3D variant (the authors' code).
 RANSAC_VOXEL = 0.01
 RANSAC_THRESHOLD = 0.0035
 CLUSTER_TOLERANCE = 0.015

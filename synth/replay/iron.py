@@ -26,7 +26,7 @@ period) gives a loop gain K_f k = 1. The wrist is a fixed joint with PyBullet's 
 force/torque sensor; what the iron exerts on the surface is the sensor's reading minus the
 sole's weight (a robot's gravity compensation), negative when pressing down
 (`pipelines.iron.controller` convention). Measured limit (`IroningWorld.iron_path`'s
-``sole_on_board_share``; README, "Ironing"): pressed at 8 N as at 20 N, PyBullet's
+``sole_on_board_share``; docs/iron.md): pressed at 8 N as at 20 N, PyBullet's
 rigid-vs-cloth contact lets the sole pass through the mass-spring cloth onto the board (the
 nodes slide out from under it); the sensor then reads the board's force.
 """

@@ -1,4 +1,4 @@
-"""The hanging scene (thesis section 3.3, SPEC section 1) in PyBullet.
+"""The hanging scene (thesis section 3.3) in PyBullet.
 
 One example: a square cloth laid flat, held by one random vertex placed at p0 (world frame,
 metres), simulated until it hangs still; a metric depth image from the fixed camera; release;

@@ -1,4 +1,4 @@
-"""The strip-folding scene (thesis sections 6.2, 6.4.1, figures 6.4-6.5; SPEC section 4).
+"""The strip-folding scene (thesis sections 6.2, 6.4.1, figures 6.4-6.5).
 
 One trajectory: a cloth strip lies flat on a table with its fixed end anchored; the other
 end follows one of the four paths of `pipelines.paths` (triangular, circular, trapezoidal,
