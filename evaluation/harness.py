@@ -6,8 +6,9 @@ as each ends, so a killed run continues where it stopped and ends with the same 
 (library versions, CPU: simulated rows are deterministic per machine and library build), the hash of the
 *row config* (the settings that decide a row's content: the replay world's and controller's,
 not the trial counts or worker count) and how many rows it added, in file order. Resuming
-refuses rows of another row config or revision unless ``resume=any`` (then the manifest still
-says which rows came from where). Every trial runs in a fresh spawned process.
+refuses to add rows beside rows of another row config or revision unless ``resume=any`` (then
+the manifest still says which rows came from where); a run with nothing left to run only
+reports the rows there. Every trial runs in a fresh spawned process.
 """
 
 from __future__ import annotations
@@ -115,10 +116,11 @@ class TrialLog:
         self.row_config, self.hash, self.revision = row_config, config_hash(row_config), revision()
         self.done = load_rows(self.path, key)
         self.manifest = read_json(self.manifest_path) or {"runs": []}
-        self._check()
         self._run: dict | None = None
 
-    def _check(self) -> None:
+    def check(self) -> None:
+        """Raise `ConfigError` if rows here came from another row config or code revision
+        (unless ``resume=any``): new rows may not be added beside them."""
         if not self.done or self.resume == "any":
             return
         runs = self.manifest["runs"]
@@ -139,6 +141,7 @@ class TrialLog:
         log.info("%s: %d trials to run, %d already done", self.out, len(todo), len(specs) - len(todo))
         if not todo:
             return self.done
+        self.check()
         self.out.mkdir(parents=True, exist_ok=True)
         with self.path.open("a") as fh:
             for row in pool_map(fn, [args(s) for s in todo], workers):

@@ -64,17 +64,23 @@ def test_trial_log_resumes_and_refuses_rows_of_another_config_or_revision(tmp_pa
     again = TrialLog(tmp_path, key, {"k": 2})
     again.run([1, 2, 3, 4], str, _square, lambda s: (s, 2), workers=1)
     assert (tmp_path / TRIALS).read_text().splitlines()[:3] == lines and len(again.done) == 4
+    # another row config or revision: reporting the rows is fine, adding rows beside them is refused
+    assert len(TrialLog(tmp_path, key, {"k": 3}).run([1, 2], str, _square, lambda s: (s, 3), workers=1)) == 4
     with pytest.raises(ConfigError, match="row config"):
-        TrialLog(tmp_path, key, {"k": 3})
+        TrialLog(tmp_path, key, {"k": 3}).run([5], str, _square, lambda s: (s, 3), workers=1)
     monkeypatch.setattr("evaluation.harness.revision", lambda: "0123abcd")
     with pytest.raises(ConfigError, match="revision 0123abcd"):
-        TrialLog(tmp_path, key, {"k": 2})
+        TrialLog(tmp_path, key, {"k": 2}).run([5], str, _square, lambda s: (s, 2), workers=1)
     kept = TrialLog(tmp_path, key, {"k": 3}, resume="any")
-    assert len(kept.done) == 4
+    kept.run([5], str, _square, lambda s: (s, 3), workers=1)
+    runs = json.loads((tmp_path / MANIFEST).read_text())["runs"]
+    assert [(r["revision"], r["rows"]) for r in runs] == [(log.revision, 3), (log.revision, 1), ("0123abcd", 1)]
+    assert runs[-1]["config_hash"] == config_hash({"k": 3}) and "numpy" in runs[-1]["environment"]
     # rows without a manifest are refused too
     (tmp_path / MANIFEST).unlink()
     with pytest.raises(ConfigError, match="no manifest.json"):
-        TrialLog(tmp_path, key, {"k": 2})
+        TrialLog(tmp_path, key, {"k": 2}).run([6], str, _square, lambda s: (s, 2), workers=1)
+    assert len((tmp_path / TRIALS).read_text().splitlines()) == 5
 
 
 def test_table_renders_markdown_and_html_and_checks_its_rows():

@@ -126,3 +126,12 @@ def test_harness_writes_the_tables_and_overlays_and_resumes(tmp_path):
     assert len(lines) == 4
     _evaluate(tmp_path, *args, "unfold.overlays=false")  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
+
+
+def test_stage_table_shows_the_thesis_values_of_the_categories_run():
+    from evaluation.unfold.metrics import THESIS_TABLE_7_3
+    from evaluation.unfold.report import stage_table as render
+
+    ours = {"segmentation": [100.0, 50.0, 75.0]}
+    t = render("t", ours, THESIS_TABLE_7_3["colour"], ["pants", "hoodie"])
+    assert t.rows == [["segmentation", 100.0, 50.0, 75.0], ["segmentation, thesis (real robot)", 80, 20, 83.3]]

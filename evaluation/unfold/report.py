@@ -18,12 +18,16 @@ LABEL = "simulated replay of the thesis's unfolding experiments (PyBullet cloth,
 
 
 def stage_table(title: str, ours: dict, thesis: dict | None, categories) -> Table:
-    """Our stage rows, each followed by the thesis's (in italics) where it has one."""
+    """Our stage rows, each followed by the thesis's (in italics) where it has one: its values
+    for ``categories`` and its "all" (over all of its categories)."""
+    from synth.replay.garments import CATEGORIES
+
     t = Table(["stage", *categories, "all"], title=title)
     for st, vals in ours.items():
         t.add([st, *vals])
         if thesis and st in thesis:
-            t.add([f"{st}, thesis (real robot)", *thesis[st]], emphasis=True)
+            theirs = [thesis[st][CATEGORIES.index(c)] for c in categories] + [thesis[st][-1]]
+            t.add([f"{st}, thesis (real robot)", *theirs], emphasis=True)
     return t
 
 
