@@ -1,9 +1,13 @@
-"""Ship a HangNet checkpoint to robots: `python export.py ckpt=PATH out=DIR`.
+"""Ship a HangNet or FoldNet checkpoint to robots: `python export.py ckpt=PATH out=DIR`.
 
-Writes ``DIR/model.onnx`` (dynamic batch), ``DIR/model.ts`` (TorchScript) and ``DIR/model.json``
-(input shape and dtype, preprocessing constants, output meaning and units, the training
-data's fingerprint, the git revision). Both exports take the *preprocessed* input
+HangNet: ``DIR/model.onnx`` (dynamic batch), ``DIR/model.ts`` (TorchScript) and
+``DIR/model.json`` (input shape and dtype, preprocessing constants, output meaning and units,
+the training data's fingerprint, the git revision). Both exports take the *preprocessed* input
 (B, 1, 180, 240); model.json says how to make it from a metric depth image.
+
+FoldNet (recognised by its dense head): ``DIR/model.onnx`` (dynamic batch; input (B, 3, S, S)
+preprocessed RGB, output ``midline`` (B, 241, 3) metres, strip frame) and ``DIR/model.json``
+(the same card, with the initialisation the network was trained from).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import logging
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import hydra
@@ -47,15 +52,77 @@ OUTPUTS = {
 }
 
 
+def _is_foldnet(ckpt: Path) -> bool:
+    try:
+        state = torch.load(ckpt, map_location="cpu", weights_only=True).get("state_dict", {})
+    except Exception:
+        return False  # not loadable as weights only: the HangNet path reports what it is
+    return any(k.removeprefix("net.") == "head.3.weight" for k in state)
+
+
+@contextmanager
+def _staging(out: Path):
+    """A temp dir beside ``out`` that replaces ``out`` when the block succeeds and is removed
+    when it fails: nothing half-written is left behind."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
+    try:
+        yield tmp
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _card_tail(ckpt: Path, meta: dict) -> dict:
+    """The model card's provenance: training data, checkpoint, epoch, the exporting code."""
+    return {"training": meta.get("laundrylab", {}), "checkpoint": str(ckpt), "epoch": meta.get("epoch"), "generator": generator_string()}
+
+
+def export_foldnet(ckpt: Path, out: Path, opset: int = 17) -> Path:
+    """FoldNet -> ONNX + model.json, written to a temp dir beside ``out`` and renamed."""
+    from models.foldnet import IMAGENET_MEAN, IMAGENET_STD, NUM_POINTS
+    from pipelines.fold import IMAGE_SHAPE, StripStateEstimator
+
+    est = StripStateEstimator.from_checkpoint(ckpt)
+    net, s = est.net.eval(), est.net.input_size
+    meta = torch.load(ckpt, map_location="cpu", weights_only=True)
+    with _staging(out) as tmp:
+        torch.onnx.export(
+            net, (torch.zeros(2, 3, s, s),), str(tmp / "model.onnx"), input_names=["input"], output_names=["midline"],
+            dynamic_axes={"input": {0: "batch"}, "midline": {0: "batch"}}, opset_version=opset, dynamo=False,
+        )  # fmt: skip
+        card = {
+            "model": "FoldNet",
+            "input": {"name": "input", "shape": ["B", 3, s, s], "dtype": "float32", "memory_format": "NCHW"},
+            "preprocessing": {
+                "from": {"shape": list(IMAGE_SHAPE), "dtype": "uint8", "meaning": "RGB frame of the strip scene's camera"},
+                "crop": "the centred square", "resize": {"to": [s, s], "mode": "bilinear", "antialias": True, "align_corners": False},
+                "scale": "x = (rgb / 255 - mean) / std, per channel (R, G, B)",
+                "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD), "reference": "models.foldnet.preprocess",
+            },
+            "output": {"name": "midline", "shape": ["B", NUM_POINTS, 3], "units": "m",
+                       "meaning": "the strip's midline, 241 evenly spaced points (x, y, z)",
+                       "frame": "strip frame: origin at the fixed end, x along the flat strip, z up"},
+            "initialisation": net.init,
+            **_card_tail(ckpt, meta),
+        }  # fmt: skip
+        (tmp / "model.json").write_text(json.dumps(card, indent=1, sort_keys=True))
+    log.info("exported FoldNet %s -> %s", ckpt, out)
+    return out
+
+
 def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
     ckpt, out = Path(ckpt), Path(out)
+    if ckpt.exists() and _is_foldnet(ckpt):
+        return export_foldnet(ckpt, out, opset)
     predictor = HangPredictor.from_checkpoint(ckpt)
     net = predictor.net.eval()
     meta = torch.load(ckpt, map_location="cpu", weights_only=False)
     hp = meta.get("hyper_parameters", {})
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
-    try:
+    with _staging(out) as tmp:
         example = torch.zeros(2, *INPUT_SHAPE)
         out_name = OUTPUTS[net.head]["name"]
         torch.onnx.export(
@@ -81,18 +148,9 @@ def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
             },
             "output": OUTPUTS[net.head] | ({"target_step": hp.get("target_step")} if net.head == "regression" else {}),
             "output_activation": net.output_activation,
-            "training": meta.get("laundrylab", {}),
-            "checkpoint": str(ckpt),
-            "epoch": meta.get("epoch"),
-            "generator": generator_string(),
+            **_card_tail(ckpt, meta),
         }
         (tmp / "model.json").write_text(json.dumps(card, indent=1, sort_keys=True))
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     log.info("exported %s -> %s", ckpt, out)
     return out
 

@@ -5,32 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import h5py
-import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Sampler
 
+from datasets.datamodule import EpochShuffle, SplitDataModule
 from datasets.hanging import HangingDataset, load_split
 
-
-class EpochShuffle(Sampler[int]):
-    """A permutation that depends only on (seed, epoch): a run resumed from a checkpoint sees
-    the same order as an uninterrupted one (Lightning calls `set_epoch`)."""
-
-    def __init__(self, n: int, seed: int):
-        self.n, self.seed, self.epoch = n, seed, 0
-
-    def set_epoch(self, epoch: int) -> None:
-        self.epoch = epoch
-
-    def __iter__(self):
-        return iter(np.random.default_rng([self.seed, self.epoch]).permutation(self.n).tolist())
-
-    def __len__(self) -> int:
-        return self.n
+__all__ = ["EpochShuffle", "HangingDataModule"]
 
 
-class HangingDataModule(L.LightningDataModule):
+class HangingDataModule(SplitDataModule):
     def __init__(self, path: str, batch_size: int = 32, num_workers: int = 2, seed: int = 0, limit_train: int | None = None):
         super().__init__()
         self.path, self.batch_size, self.num_workers, self.seed = Path(path), batch_size, num_workers, seed
@@ -65,19 +49,5 @@ class HangingDataModule(L.LightningDataModule):
                 "trainer_generator": generator_string(),
             }
 
-    def _loader(self, part: str, shuffle: bool) -> DataLoader:
-        ds = HangingDataset(self.path, indices=self.split[part])
-        sampler = EpochShuffle(len(ds), self.seed) if shuffle else None
-        return DataLoader(
-            ds, batch_size=self.batch_size, sampler=sampler, num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0, pin_memory=torch.cuda.is_available(),
-        )  # fmt: skip
-
-    def train_dataloader(self) -> DataLoader:
-        return self._loader("train", True)
-
-    def val_dataloader(self) -> DataLoader:
-        return self._loader("val", False)
-
-    def test_dataloader(self) -> DataLoader:
-        return self._loader("test", False)
+    def dataset(self, part: str) -> HangingDataset:
+        return HangingDataset(self.path, indices=self.split[part])

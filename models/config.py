@@ -58,11 +58,43 @@ class ModelConfig:
     class_weighting: bool = True
 
 
+@dataclass
+class StripDataConfig:
+    """``data/strip``: the strip DataModule; ``frames_per_epoch`` training frames drawn afresh
+    per epoch (None: all)."""
+
+    _target_: str = "datasets.strip_datamodule.StripDataModule"
+    path: str = "data/strip.h5"
+    batch_size: int = 16
+    num_workers: int = 1
+    seed: int = 0
+    frames_per_epoch: int | None = None
+
+
+@dataclass
+class FoldNetConfig:
+    _target_: str = "models.foldnet.FoldNet"
+    pretrained: str | None = None  # a torchvision VGG-16 state_dict on disk; null: Kaiming init
+    input_size: int = 224
+
+
+@dataclass
+class FoldNetModelConfig:
+    """``model/foldnet``: `models.lit_foldnet.FoldNetModule` around a `FoldNet`."""
+
+    _target_: str = "models.lit_foldnet.FoldNetModule"
+    net: FoldNetConfig = field(default_factory=FoldNetConfig)
+    lr: float = 1e-4
+    channels_last: bool = True
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(group="data", name="hanging_schema", node=DataConfig)
+    cs.store(group="data", name="strip_schema", node=StripDataConfig)
     cs.store(group="model", name="hangnet_schema", node=ModelConfig)
+    cs.store(group="model", name="foldnet_schema", node=FoldNetModelConfig)
 
 
 def check(cfg: DictConfig) -> None:
@@ -73,3 +105,6 @@ def check(cfg: DictConfig) -> None:
         raise ValueError(f"seed must be >= 0, got {cfg.seed}")
     if cfg.data.batch_size < 1:
         raise ValueError(f"data.batch_size must be >= 1, got {cfg.data.batch_size}")
+    fpe = cfg.data.get("frames_per_epoch")
+    if fpe is not None and fpe < 1:
+        raise ValueError(f"data.frames_per_epoch must be >= 1 or null, got {fpe}")

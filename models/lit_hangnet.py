@@ -11,15 +11,15 @@ Targets per head (the batch comes from `datasets.hanging_datamodule`):
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 from torch import nn
 from torchmetrics.classification import BinaryF1Score, BinaryPrecision, BinaryRecall
 
 from models.hangnet import HangNet, preprocess
+from models.lit_base import StepsModule
 
 
-class HangNetModule(L.LightningModule):
+class HangNetModule(StepsModule):
     def __init__(
         self,
         net: HangNet,
@@ -87,15 +87,3 @@ class HangNetModule(L.LightningModule):
             err = out - y
             self.log(f"{stage}/mse", (err**2).sum(-1).mean(), on_epoch=True, batch_size=len(y))
         return loss
-
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict, batch_idx: int) -> None:
-        self._step(batch, "val")
-
-    def test_step(self, batch: dict, batch_idx: int) -> None:
-        self._step(batch, "test")
-
-    def configure_optimizers(self):
-        return torch.optim.Adam(self.net.parameters(), lr=self.hparams.lr)

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from models.hangnet import HangNet, preprocess
+from pipelines.checkpoint import read_checkpoint
 
 DEPTH_SHAPE = (240, 320)
 
@@ -56,21 +57,10 @@ class HangPredictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu") -> HangPredictor:
         path = Path(path)
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: no such checkpoint")
-        try:
-            ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as e:
-            raise ValueError(f"{path}: not a readable torch checkpoint ({e})") from None
-        if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
-            raise ValueError(f"{path}: not a HangNet checkpoint (no state_dict)")
-        hp = ckpt.get("hyper_parameters") or ckpt.get("hparams") or {}
+        _, state, hp = read_checkpoint(path, "HangNet", weights_only=False)
         if "head" not in hp:
             raise ValueError(f"{path}: checkpoint does not say which HangNet head it holds (hparams 'head')")
         net = HangNet(head=hp["head"], output_activation=hp.get("output_activation", "linear"))
-        state = ckpt["state_dict"]
-        if any(k.startswith("net.") for k in state):  # a LightningModule's: the injected net
-            state = {k.removeprefix("net."): v for k, v in state.items() if k.startswith("net.")}
         try:
             net.load_state_dict(state)
         except RuntimeError as e:

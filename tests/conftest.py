@@ -73,3 +73,16 @@ def tiny_train_data(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("data") / "train16.h5"
     run_synth(["num_examples=16", "shard_size=8", "seed=1", f"out={out}", "workers=2", *FAST])
     return out
+
+
+#: A small strip file: 16 short trajectories (4 per path type, so the trajectory-level split has
+#: train, val and test), 64 x 64 frames.
+TINY_STRIP = ["dataset=strip", "dataset.sim.frames=31", "dataset.sim.move_frames=28", "dataset.sim.steps_per_frame=64",
+              "dataset.camera.width=64", "dataset.camera.height=64", "num_trajectories=16", "seed=3", "progress=false"]  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def tiny_strip(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "strip16.h5"
+    run_synth([*TINY_STRIP, f"out={out}", "workers=2"])
+    return out

@@ -9,7 +9,7 @@ from hydra.utils import instantiate
 
 from tests.conftest import CONFIGS, compose_train
 
-EXPERIMENTS = sorted(p.stem for p in (CONFIGS / "experiment").glob("*.yaml"))
+EXPERIMENTS = sorted(p.stem for p in (CONFIGS / "experiment").glob("hangnet_*.yaml"))  # FoldNet: tests/test_foldnet_train.py
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)

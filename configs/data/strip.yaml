@@ -1,0 +1,6 @@
+defaults:
+  - strip_schema
+  - _self_
+
+path: data/strip.h5
+seed: ${seed}

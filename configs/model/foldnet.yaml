@@ -1,0 +1,3 @@
+defaults:
+  - foldnet_schema
+  - _self_

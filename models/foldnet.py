@@ -1,0 +1,121 @@
+"""FoldNet (thesis 6.4.2): the strip's state from one RGB image.
+
+A plain `nn.Module`: VGG-16's 13 convolutions (3x3, padding 1, ReLU; 64, 64 / 128, 128 /
+256 x 3 / 512 x 3 / 512 x 3 channels, a 2x2 max-pool after each block) in torchvision's
+``features`` layout, then flatten (512 x 7 x 7 at 224 px), dense 1024 (ReLU), dense 723
+(linear): the 241 midline points x (x, y, z), metres, in the strip frame (origin at the fixed
+end, x along the flat strip, z up). 41,146,899 trainable parameters at 224 px.
+
+Initialisation (the run says which, in its log, checkpoint and report: `FoldNet.init`):
+``pretrained=PATH`` loads the ``features.*`` tensors of a torchvision VGG-16 ``state_dict``
+saved on disk (transfer learning, as the thesis; nothing is ever downloaded), the dense layers
+Kaiming-initialised; ``pretrained=None`` initialises everything with Kaiming (He) normal
+weights and zero biases.
+
+Input: `preprocess` turns uint8 RGB images into the network input (B, 3, S, S) float32.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import nn
+
+NUM_POINTS = 241
+#: VGG-16 ("configuration D"): output channels per conv, "M" a 2x2 max-pool.
+VGG16_LAYOUT = (64, 64, "M", 128, 128, "M", 256, 256, 256, "M", 512, 512, 512, "M", 512, 512, 512, "M")
+#: ImageNet statistics of RGB in [0, 1], the ones torchvision's VGG-16 weights were trained with.
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+INPUT_SIZE = 224
+
+
+def vgg16_features() -> nn.Sequential:
+    """The 13 convolutions and 5 pools, indexed as torchvision's ``vgg16().features``."""
+    layers: list[nn.Module] = []
+    channels = 3
+    for v in VGG16_LAYOUT:
+        if v == "M":
+            layers.append(nn.MaxPool2d(2, 2))
+        else:
+            layers += [nn.Conv2d(channels, v, 3, padding=1), nn.ReLU(inplace=True)]
+            channels = v
+    return nn.Sequential(*layers)
+
+
+class FoldNet(nn.Module):
+    """``pretrained``: None (Kaiming initialisation) or the path of a torchvision VGG-16
+    ``state_dict`` (its ``features.*`` tensors are loaded). ``input_size``: the side of the
+    square input in pixels, >= 32 (224 as the thesis; a smaller one is our option: the five
+    pools floor it to ``input_size // 32`` cells a side, which shrinks the first dense layer)."""
+
+    def __init__(self, pretrained: str | Path | None = None, input_size: int = INPUT_SIZE):
+        super().__init__()
+        if not isinstance(input_size, int) or input_size < 32:
+            raise ValueError(f"input_size must be an integer >= 32 px, got {input_size!r}")
+        self.input_size = int(input_size)
+        cells = (self.input_size // 32) ** 2
+        self.features = vgg16_features()
+        dense = [nn.Flatten(), nn.Linear(512 * cells, 1024), nn.ReLU(inplace=True), nn.Linear(1024, NUM_POINTS * 3)]
+        self.head = nn.Sequential(*dense)
+        for m in self.modules():
+            if isinstance(m, (nn.Conv2d, nn.Linear)):
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+                nn.init.zeros_(m.bias)
+        self.init = "kaiming (no pretrained weights)"
+        if pretrained is not None:
+            self.load_vgg16(pretrained)
+
+    def load_vgg16(self, path: str | Path) -> None:
+        """Load the conv stack from a torchvision VGG-16 ``state_dict`` file (``torch.save`` of
+        ``torchvision.models.vgg16(...).state_dict()``), read with ``weights_only=True``."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"pretrained VGG-16 weights: no such file {path} (nothing is downloaded; give a local state_dict)")
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # a pickle that is not plain tensors, a truncated file, not a torch file
+            raise ValueError(f"{path}: expected a torchvision VGG-16 state_dict saved with torch.save, could not load it ({e})") from None
+        if not isinstance(state, dict):
+            raise ValueError(f"{path}: expected a state_dict (a dict of tensors), got {type(state).__name__}")
+        ours = self.features.state_dict()
+        theirs = {k[len("features."):]: v for k, v in state.items() if isinstance(k, str) and k.startswith("features.")}
+        missing = sorted(set(ours) - set(theirs))
+        if missing:
+            raise ValueError(f"{path}: not a VGG-16 state_dict: no features.{missing[0]} "
+                             f"(expected {len(ours)} features.* tensors, got {len(theirs)})")
+        for k, v in ours.items():
+            if not isinstance(theirs[k], torch.Tensor) or theirs[k].shape != v.shape:
+                got = tuple(theirs[k].shape) if isinstance(theirs[k], torch.Tensor) else type(theirs[k]).__name__
+                raise ValueError(f"{path}: features.{k} is {got}, VGG-16 has shape {tuple(v.shape)}")
+            if not torch.isfinite(theirs[k]).all():
+                raise ValueError(f"{path}: features.{k} holds non-finite values")
+        self.features.load_state_dict({k: theirs[k] for k in ours})
+        self.init = f"ImageNet VGG-16 conv weights from {path}"
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 3, S, S) preprocessed images -> (B, 241, 3) midline points, metres, strip frame."""
+        return self.head(self.features(x)).view(-1, NUM_POINTS, 3)
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)
+
+
+def preprocess(rgb: torch.Tensor, size: int = INPUT_SIZE) -> torch.Tensor:
+    """uint8 RGB images (B, H, W, 3) -> the network input (B, 3, size, size) float32: the
+    centred square crop, scaled isotropically to ``size`` (anti-aliased bilinear), RGB in
+    [0, 1] with the ImageNet mean subtracted and divided by its std (the statistics
+    torchvision's VGG-16 weights expect; the thesis subtracts the mean)."""
+    if rgb.dtype != torch.uint8 or rgb.ndim != 4 or rgb.shape[-1] != 3:
+        raise ValueError(f"expected uint8 RGB images (B, H, W, 3), got {rgb.dtype} {tuple(rgb.shape)}")
+    h, w = rgb.shape[1:3]
+    s = min(h, w)
+    top, left = (h - s) // 2, (w - s) // 2
+    x = rgb[:, top : top + s, left : left + s].permute(0, 3, 1, 2).float() / 255.0
+    if s != size:
+        x = nn.functional.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
+    mean = torch.tensor(IMAGENET_MEAN, dtype=x.dtype).view(1, 3, 1, 1)
+    std = torch.tensor(IMAGENET_STD, dtype=x.dtype).view(1, 3, 1, 1)
+    return (x - mean) / std

@@ -1,0 +1,56 @@
+"""The LightningModule that trains a `FoldNet` (injected, so robots load the plain net).
+
+Batches come from `datasets.strip_datamodule`: raw uint8 ``rgb`` (B, H, W, 3) and the
+``midline`` (B, 241, 3), metres, strip frame. Loss: MSE over the 723 numbers (thesis 6.4.2);
+logged besides: the mean Euclidean error over the 241 points (eq. 7.8), metres. Adam.
+``channels_last`` puts the conv stack in NHWC memory order (faster on CPU with bf16 autocast,
+``trainer.precision=bf16-mixed``).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from models.foldnet import FoldNet, preprocess
+from models.lit_base import StepsModule
+
+
+def mean_point_error(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
+    """Eq. 7.8 per example: the mean over the 241 points of the Euclidean error (m)."""
+    return (pred - truth).norm(dim=-1).mean(dim=-1)
+
+
+class FoldNetModule(StepsModule):
+    def __init__(self, net: FoldNet, lr: float = 1e-4, channels_last: bool = True):
+        super().__init__()
+        self.net = net
+        self.save_hyperparameters(ignore=["net"])
+        self.hparams["input_size"] = net.input_size
+        self.hparams["init"] = net.init
+        if channels_last:
+            self.net.to(memory_format=torch.channels_last)
+
+    def on_fit_start(self) -> None:
+        print(f"FoldNet initialisation: {self.net.init}")  # loud, also in the checkpoint's hyper_parameters
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        dm = getattr(self.trainer, "datamodule", None)
+        info = dm.provenance() if dm is not None and hasattr(dm, "provenance") else {}
+        checkpoint["laundrylab"] = {**info, "model": "foldnet", "init": self.net.init}
+
+    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        x = preprocess(rgb, self.net.input_size)
+        if self.hparams.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        return self.net(x)
+
+    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+        pred = self(batch["rgb"])
+        truth = batch["midline"].to(pred.dtype)
+        loss = nn.functional.mse_loss(pred, truth)
+        n = len(truth)
+        self.log(f"{stage}/loss", loss, prog_bar=stage != "test", on_epoch=True, on_step=stage == "train", batch_size=n)
+        if stage != "train":
+            self.log(f"{stage}/mean_error_m", mean_point_error(pred.float(), truth.float()).mean(), on_epoch=True, batch_size=n)
+        return loss

@@ -1,0 +1,30 @@
+"""Reading a trained network's checkpoint without Lightning: a Lightning checkpoint of one of
+the project's LightningModules (the injected network's tensors under ``net.``) or a plain
+``{"state_dict", "hyper_parameters"}``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+
+def read_checkpoint(path: str | Path, what: str, weights_only: bool = True) -> tuple[dict, dict, dict]:
+    """(the checkpoint, the network's ``state_dict``, its hyper-parameters) of the ``what``
+    (e.g. "FoldNet") checkpoint at ``path``. FileNotFoundError if there is none; ValueError if
+    it is not a torch file or holds no ``state_dict``."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such checkpoint")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=weights_only)
+    except Exception as e:
+        how = " (loaded with weights_only=True)" if weights_only else ""
+        raise ValueError(f"{path}: not a readable {what} checkpoint{how}: {e}") from None
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+        raise ValueError(f"{path}: not a {what} checkpoint (no state_dict)")
+    hp = ckpt.get("hyper_parameters") or ckpt.get("hparams") or {}
+    state = ckpt["state_dict"]
+    if any(k.startswith("net.") for k in state):  # a LightningModule's: the injected net
+        state = {k.removeprefix("net."): v for k, v in state.items() if k.startswith("net.")}
+    return ckpt, state, hp

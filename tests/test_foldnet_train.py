@@ -1,0 +1,65 @@
+"""FoldNet's experiments compose, instantiate and train on CPU with the usual overrides, and
+resume exactly."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from hydra.utils import instantiate
+
+from tests.conftest import CONFIGS, compose_train
+
+EXPERIMENTS = sorted(p.stem for p in (CONFIGS / "experiment").glob("foldnet*.yaml"))
+SMALL = ["data.num_workers=0", "data.batch_size=4", "model.net.input_size=64", "trainer.enable_progress_bar=false"]
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_foldnet_experiment_instantiates(experiment, tiny_strip, tmp_path):
+    cfg = compose_train([f"experiment={experiment}", f"data.path={tiny_strip}", f"output_dir={tmp_path}"])
+    assert cfg.model.net.pretrained is None and cfg.data.path == str(tiny_strip)
+    model = instantiate(cfg.model, _convert_="all")
+    assert model.net.input_size == (112 if experiment == "foldnet_cpu" else 224) and "kaiming" in model.net.init
+    instantiate(cfg.data).setup()
+    for c in cfg.callbacks.values():
+        instantiate(c)
+    instantiate(cfg.logger)
+
+
+def test_foldnet_trains_with_the_usual_overrides_and_resumes_to_the_same_weights(tiny_strip, tmp_path):
+    from train import train
+
+    def run(out, *extra):
+        cfg = compose_train(["experiment=foldnet", f"data.path={tiny_strip}", f"output_dir={out}", "trainer.limit_val_batches=2",
+                             "test=false", "data.frames_per_epoch=8", *SMALL, *extra])  # fmt: skip
+        return train(cfg)
+
+    steps = run(tmp_path / "steps", "trainer.max_steps=2")
+    ckpt = torch.load(tmp_path / "steps" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    assert ckpt["global_step"] == 2 and ckpt["laundrylab"]["model"] == "foldnet" and "kaiming" in ckpt["laundrylab"]["init"]
+    assert ckpt["hyper_parameters"]["input_size"] == 64 and ckpt["laundrylab"]["dataset_fingerprint"]
+    assert 0 < steps["metrics"]["val/mean_error_m"] < 10
+    # 8 frames per epoch at batch 4: 2 steps an epoch. Two epochs at once, or one and then resumed:
+    # last.ckpt is written at each epoch's end, so a killed run resumes from an epoch boundary
+    run(tmp_path / "a", "trainer.max_epochs=2")
+    run(tmp_path / "b", "trainer.max_epochs=1")
+    run(tmp_path / "b", "trainer.max_epochs=2", "ckpt_path=last")
+    a, b = (torch.load(tmp_path / d / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True) for d in "ab")
+    assert a["global_step"] == b["global_step"] == 4
+    for k, v in a["state_dict"].items():
+        assert torch.equal(v, b["state_dict"][k]), k
+    assert json.loads((tmp_path / "b" / "metrics.json").read_text())["run_name"] == "foldnet"
+
+
+def test_the_trajectory_split_keeps_frames_of_a_trajectory_on_one_side(tiny_strip):
+    import h5py
+    import numpy as np
+
+    from datasets.strip import StripDataset
+
+    with h5py.File(tiny_strip) as f:
+        traj = f["trajectory"][:]
+    sides = {part: set(traj[StripDataset(tiny_strip, split=part).indices].tolist()) for part in ("train", "val", "test")}
+    assert all(sides.values()) and not (sides["train"] & sides["val"] or sides["train"] & sides["test"] or sides["val"] & sides["test"])
+    assert sum(len(s) for s in sides.values()) == len(np.unique(traj))
