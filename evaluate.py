@@ -5,6 +5,7 @@ PNGs; for the replays also tables.md, trials.jsonl and manifest.json).
         trajectory=runs/hangnet_trajectory/checkpoints/best.ckpt          # -> reports/hang/
     python evaluate.py task=unfold unfold.trials_7_3=5 unfold.trials_7_4=20   # -> reports/unfold/
     python evaluate.py task=iron                                               # -> reports/iron/
+    python evaluate.py task=fold foldnet=runs/foldnet/checkpoints/best.ckpt    # -> reports/fold/
 
 The keys of each task are typed by `evaluation.<task>.config` (`--cfg job` lists them).
 """
@@ -19,7 +20,7 @@ from omegaconf import DictConfig, open_dict
 
 from evaluation.config import register
 
-TASKS = ("hang", "unfold", "iron")
+TASKS = ("hang", "unfold", "iron", "fold")
 register()
 
 

@@ -58,12 +58,14 @@ def register() -> None:
     """Register every task's schema as ``task/<task>_schema`` (package ``_global_``)."""
     from hydra.core.config_store import ConfigStore
 
+    from evaluation.fold.config import FoldEvaluateConfig
     from evaluation.hang.config import HangEvaluateConfig
     from evaluation.iron.config import IronEvaluateConfig
     from evaluation.unfold.config import UnfoldEvaluateConfig
 
     cs = ConfigStore.instance()
-    for task, cls in (("hang", HangEvaluateConfig), ("unfold", UnfoldEvaluateConfig), ("iron", IronEvaluateConfig)):
+    tasks = (("hang", HangEvaluateConfig), ("unfold", UnfoldEvaluateConfig), ("iron", IronEvaluateConfig), ("fold", FoldEvaluateConfig))
+    for task, cls in tasks:
         cs.store(group="task", name=f"{task}_schema", node=schema(cls), package="_global_")
 
 

@@ -54,6 +54,29 @@ def write_metrics(out: Path, metrics: dict, run: dict) -> Path:
     return path
 
 
+def publish(out: Path, metrics: dict, run: dict, sections: list[tuple[str, str]], tables: list | None = None) -> Path:
+    """Write a report: ``tables.md`` (from `evaluation.tables.Table` objects, when given),
+    ``metrics.json`` (`write_metrics`) and ``index.html`` titled by the run's task and name."""
+    if tables is not None:
+        (out / "tables.md").write_text("\n".join(t.markdown() for t in tables))
+    write_metrics(out, metrics, run)
+    cfg = run.get("config", {})
+    page = write_html(out, f"laundrylab: {run.get('task')} ({cfg.get('name')})", metrics.get("label", ""), sections)
+    print(f"report written to {page}")
+    return page
+
+
+def rebuild_from_metrics(folder: Path, run: dict, build) -> dict:
+    """A report whose numbers live in its ``metrics.json`` (no trials): ``build(folder, metrics,
+    run)`` again from it; returns the headline summary."""
+    m = read_json(folder / "metrics.json")
+    if not m:
+        raise FileNotFoundError(f"{folder / 'metrics.json'} is missing")
+    for k in ("generator", "revision", "command", "config", "summary", "label"):
+        m.pop(k, None)
+    return {"headline": build(folder, m, run)["summary"]}
+
+
 def setup_section(run: dict) -> tuple[str, str]:
     """The run's command, revision and resolved config, as written in ``run.json``."""
     cfg = json.dumps(run.get("config", {}), indent=1, sort_keys=True)
@@ -61,7 +84,8 @@ def setup_section(run: dict) -> tuple[str, str]:
                      f"</p><details><summary>resolved config</summary><pre>{html.escape(cfg)}</pre></details>")  # fmt: skip
 
 
-TASK_MODULES = {"hang": "evaluation.hang.report", "unfold": "evaluation.unfold.report", "iron": "evaluation.iron.report"}
+TASK_MODULES = {"hang": "evaluation.hang.report", "unfold": "evaluation.unfold.report", "iron": "evaluation.iron.report",
+                "fold": "evaluation.fold.report"}
 
 
 def rebuild(folder: Path) -> dict:

@@ -11,7 +11,6 @@ from omegaconf import OmegaConf
 
 from evaluation import report
 from evaluation.hang.metrics import THESIS_TABLE_7_1, THESIS_TABLE_7_2, thesis_confusion
-from evaluation.harness import read_json
 from evaluation.tables import Table
 
 LABEL = "thesis experiment: full dataset, thesis training settings"
@@ -151,17 +150,10 @@ def build(out: Path, m: dict, run: dict) -> dict:
         sections.append(("Closing the loop: choosing where to release",
                          f"<p>{len(r['episodes'])} simulated episodes, {r['candidates']} candidate release points each (p0 distribution of "
                          f"the dataset), the held cloth rendered at each and scored by HangNet.</p>{t.html()}"))  # fmt: skip
-    report.write_metrics(out, m, run)
-    page = report.write_html(out, f"laundrylab: hang ({cfg.name})", m["label"], sections)
-    print(f"report written to {page}")
+    report.publish(out, m, run, sections)
     return m
 
 
 def rebuild(folder: Path, run: dict) -> dict:
     """The report from the committed ``metrics.json`` and ``run.json``."""
-    m = read_json(folder / "metrics.json")
-    if not m:
-        raise FileNotFoundError(f"{folder / 'metrics.json'} is missing")
-    for k in ("generator", "revision", "command", "config", "summary", "label", "thesis"):
-        m.pop(k, None)
-    return {"headline": build(folder, m, run)["summary"]}
+    return report.rebuild_from_metrics(folder, run, build)

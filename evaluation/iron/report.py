@@ -131,10 +131,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
         figure_7_10(sel, out / f"figure_7_10_{band}.png", f"{band} band {tuple(shown)}")
         figures.append((f"Figure 7.10 ({band} band): wrinkleness per iteration", f"<p><img src='figure_7_10_{band}.png'></p>"))
     sections += [(t.title, t.html()) for t in tabs] + figures
-    (out / "tables.md").write_text("\n".join(t.markdown() for t in tabs))
-    report.write_metrics(out, metrics, run)
-    page = report.write_html(out, f"laundrylab: iron ({cfg.name})", metrics["label"], sections)
-    print(f"report written to {page}")
+    report.publish(out, metrics, run, sections, tabs)
     return metrics
 
 

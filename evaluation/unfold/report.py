@@ -137,8 +137,6 @@ def build(out: Path, rows: list[dict], run: dict, figure: list | None = None) ->
     tabs = tables(metrics, u)
     if figure is not None:
         overlays_figure(figure, out / "overlays.png")
-    (out / "tables.md").write_text("\n".join(t.markdown() for _, t in tabs))
-    report.write_metrics(out, metrics, run)
     errors = "".join(f"<li>{html.escape(k)}: {html.escape(e)}</li>" for k, e in metrics["errors"])
     sections = [report.setup_section(run), ("Criteria", f"<pre>{html.escape(CRITERIA)}</pre>"),
                 *[(h, t.html()) for h, t in tabs]]  # fmt: skip
@@ -146,8 +144,7 @@ def build(out: Path, rows: list[dict], run: dict, figure: list | None = None) ->
         sections.append(("Figure 7.8: height map, contour, candidate paths, pick and place", "<p><img src='overlays.png'></p>"))
     trials = f"<p>median seconds per phase {metrics['seconds_median']}</p><ul>{errors}</ul>"
     sections.append((f"Trials ({metrics['trials']}) and errors", trials))
-    page = report.write_html(out, f"laundrylab: unfold ({cfg.name})", metrics["label"], sections)
-    print(f"report written to {page}")
+    report.publish(out, metrics, run, sections, [t for _, t in tabs])
     return metrics
 
 
