@@ -20,6 +20,13 @@ def _mm(v) -> str:
     return "" if v is None else f"{1000 * v:.1f}"
 
 
+def _path_types(m: dict) -> list[str]:
+    """The path types of ``m`` in their code order (metrics.json stores keys sorted)."""
+    from pipelines.paths import PathType
+
+    return sorted(m["by_path_type"], key=lambda n: PathType[n].value)
+
+
 def tables(m: dict) -> list[Table]:
     head = Table(["", "mean mm", "std mm", "best mm", "worst mm", "frames"], title="Eq. 7.8 on the test frames")
     head.add(["FoldNet (ours)", _mm(m["mean_error_m"]), _mm(m["std_m"]), _mm(m["best_m"]), _mm(m["worst_m"]), m["num_test"]])
@@ -31,7 +38,8 @@ def tables(m: dict) -> list[Table]:
     head.note = f"Initialisation: {m['initialisation']}; input {m['input_size']} px."
     out = [head]
     t = Table(["path type", "mean mm", "std mm", "frames"], title="By folding path")
-    for name, s in m["by_path_type"].items():
+    for name in _path_types(m):
+        s = m["by_path_type"][name]
         t.add([name, _mm(s.get("mean_m")), _mm(s.get("std_m")), s["num"]])
     out.append(t)
     for key, title, unit in (("by_frame", "By simulation frame", "frame"), ("by_elevation_deg", "By camera elevation", "deg"),
@@ -47,7 +55,7 @@ def breakdown_figure(m: dict, path: Path) -> None:
     """Mean error (mm) by path type, frame, elevation and azimuth (cf. thesis figure 7.14)."""
     plt = report.plt()
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.2))
-    names = list(m["by_path_type"])
+    names = _path_types(m)
     axes[0].bar(names, [1000 * (m["by_path_type"][n].get("mean_m") or 0) for n in names])
     axes[0].set_title("by folding path", fontsize=9)
     panels = (("by_frame", "by frame"), ("by_elevation_deg", "by elevation (deg)"), ("by_azimuth_deg", "by azimuth (deg)"))
