@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import torch
+from timing import latency, throughput
 
 from datasets.hanging_datamodule import HangingDataModule
 from models.hangnet import INPUT_SHAPE, HangNet
@@ -24,26 +24,15 @@ from models.lit_hangnet import HangNetModule
 
 def train_steps(module: HangNetModule, opt, batches, steps: int) -> float:
     """images/s over ``steps`` optimisation steps drawn from the iterable ``batches``."""
-    it = iter(batches)
-    n, t0 = 0, None
-    for k in range(steps + 3):
-        if k == 3:  # warm-up: worker start, allocator
-            n, t0 = 0, time.perf_counter()
-        batch = next(it)
+
+    def step(batch: dict) -> int:
         loss = module.loss(module(batch["depth"]), batch["fell"])
         opt.zero_grad()
         loss.backward()
         opt.step()
-        n += len(batch["fell"])
-    return n / (time.perf_counter() - t0)
+        return len(batch["fell"])
 
-
-def latency(fn, x, repeats: int) -> float:
-    fn(x)
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        fn(x)
-    return (time.perf_counter() - t0) / repeats * 1000
+    return throughput(step, batches, steps, warmup=3)
 
 
 def main() -> None:
