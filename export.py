@@ -26,6 +26,7 @@ from omegaconf import DictConfig
 
 from datasets.provenance import generator_string
 from models.hangnet import CLIP_M, INPUT_HW, INPUT_SHAPE
+from pipelines.checkpoint import read_checkpoint
 from pipelines.hang import DEPTH_SHAPE, HangPredictor
 
 log = logging.getLogger("export")
@@ -52,14 +53,6 @@ OUTPUTS = {
 }
 
 
-def _is_foldnet(ckpt: Path) -> bool:
-    try:
-        state = torch.load(ckpt, map_location="cpu", weights_only=True).get("state_dict", {})
-    except Exception:
-        return False  # not loadable as weights only: the HangNet path reports what it is
-    return any(k.removeprefix("net.") == "head.3.weight" for k in state)
-
-
 @contextmanager
 def _staging(out: Path):
     """A temp dir beside ``out`` that replaces ``out`` when the block succeeds and is removed
@@ -81,14 +74,13 @@ def _card_tail(ckpt: Path, meta: dict) -> dict:
     return {"training": meta.get("laundrylab", {}), "checkpoint": str(ckpt), "epoch": meta.get("epoch"), "generator": generator_string()}
 
 
-def export_foldnet(ckpt: Path, out: Path, opset: int = 17) -> Path:
+def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17) -> Path:
     """FoldNet -> ONNX + model.json, written to a temp dir beside ``out`` and renamed."""
     from models.foldnet import IMAGENET_MEAN, IMAGENET_STD, NUM_POINTS
     from pipelines.fold import IMAGE_SHAPE, StripStateEstimator
 
     est = StripStateEstimator.from_checkpoint(ckpt)
     net, s = est.net.eval(), est.net.input_size
-    meta = torch.load(ckpt, map_location="cpu", weights_only=True)
     with _staging(out) as tmp:
         torch.onnx.export(
             net, (torch.zeros(2, 3, s, s),), str(tmp / "model.onnx"), input_names=["input"], output_names=["midline"],
@@ -116,12 +108,11 @@ def export_foldnet(ckpt: Path, out: Path, opset: int = 17) -> Path:
 
 def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
     ckpt, out = Path(ckpt), Path(out)
-    if ckpt.exists() and _is_foldnet(ckpt):
-        return export_foldnet(ckpt, out, opset)
+    meta, state, hp = read_checkpoint(ckpt, "HangNet or FoldNet")
+    if "head.3.weight" in state:  # FoldNet's dense head; HangNet has none
+        return export_foldnet(ckpt, out, meta, opset)
     predictor = HangPredictor.from_checkpoint(ckpt)
     net = predictor.net.eval()
-    meta = torch.load(ckpt, map_location="cpu", weights_only=False)
-    hp = meta.get("hyper_parameters", {})
     with _staging(out) as tmp:
         example = torch.zeros(2, *INPUT_SHAPE)
         out_name = OUTPUTS[net.head]["name"]

@@ -9,18 +9,18 @@ from pathlib import Path
 import torch
 
 
-def read_checkpoint(path: str | Path, what: str, weights_only: bool = True) -> tuple[dict, dict, dict]:
+def read_checkpoint(path: str | Path, what: str) -> tuple[dict, dict, dict]:
     """(the checkpoint, the network's ``state_dict``, its hyper-parameters) of the ``what``
-    (e.g. "FoldNet") checkpoint at ``path``. FileNotFoundError if there is none; ValueError if
-    it is not a torch file or holds no ``state_dict``."""
+    (e.g. "FoldNet") checkpoint at ``path``, read with ``weights_only=True`` (a file cannot run
+    code). FileNotFoundError if there is none; ValueError if it is not a torch file of plain
+    tensors and values, or holds no ``state_dict``."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such checkpoint")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=weights_only)
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
-        how = " (loaded with weights_only=True)" if weights_only else ""
-        raise ValueError(f"{path}: not a readable {what} checkpoint{how}: {e}") from None
+        raise ValueError(f"{path}: not a readable {what} checkpoint (loaded with weights_only=True): {e}") from None
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
         raise ValueError(f"{path}: not a {what} checkpoint (no state_dict)")
     hp = ckpt.get("hyper_parameters") or ckpt.get("hparams") or {}

@@ -57,7 +57,7 @@ class HangPredictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu") -> HangPredictor:
         path = Path(path)
-        _, state, hp = read_checkpoint(path, "HangNet", weights_only=False)
+        _, state, hp = read_checkpoint(path, "HangNet")
         if "head" not in hp:
             raise ValueError(f"{path}: checkpoint does not say which HangNet head it holds (hparams 'head')")
         net = HangNet(head=hp["head"], output_activation=hp.get("output_activation", "linear"))

@@ -76,3 +76,27 @@ def test_export_parity_onnx_torchscript_pytorch(checkpoints, tmp_path, head):
         ref = net(x).detach().numpy()
         assert np.abs(sess.run(None, {"input": x.numpy()})[0] - ref).max() <= 1e-4
         assert np.abs(ts(x).detach().numpy() - ref).max() <= 1e-4
+
+
+class _Payload:
+    def __reduce__(self):
+        import os
+
+        return (os.system, ("touch /tmp/laundrylab-hangnet-payload-ran",))
+
+
+def test_a_pickle_payload_in_a_hangnet_checkpoint_does_not_run(tmp_path):
+    import pathlib
+
+    from export import export
+    from pipelines.hang import HangPredictor
+
+    marker = pathlib.Path("/tmp/laundrylab-hangnet-payload-ran")
+    marker.unlink(missing_ok=True)
+    evil = tmp_path / "evil.ckpt"
+    torch.save({"state_dict": {}, "hyper_parameters": {"head": _Payload()}}, evil)
+    with pytest.raises(ValueError, match="weights_only=True"):
+        HangPredictor.from_checkpoint(evil)
+    with pytest.raises(ValueError, match="weights_only=True"):
+        export(evil, tmp_path / "out")
+    assert not marker.exists() and not (tmp_path / "out").exists()

@@ -78,7 +78,7 @@ def compute(rows: list[dict], bands: list[str]) -> dict:
     metrics: dict = {"thesis": {"table_7_5": THESIS_TABLE_7_5, "table_7_6": THESIS_TABLE_7_6}, "ironing_bands": list(bands)}
     if kinds["perception"] and cal is not None:
         metrics["calibration"], metrics["table_7_5"] = cal, table_7_5(kinds["perception"], cal)
-    metrics["table_7_6"] = {b: [r for r in kinds["ironing"] if r["spec"].get("band", "thesis") == b] for b in bands}
-    metrics["table_7_6"] = {b: sel for b, sel in metrics["table_7_6"].items() if sel}
+    by_band = {b: [r for r in kinds["ironing"] if r["spec"].get("band", "thesis") == b] for b in bands}
+    metrics["table_7_6"] = {b: sel for b, sel in by_band.items() if sel}
     metrics["flat"] = kinds["flat"]
     return metrics
