@@ -4,6 +4,8 @@
     python train.py experiment=hangnet_regression target_step=25
     python train.py experiment=hangnet_trajectory trainer=gpu
     python train.py experiment=hangnet_classification ckpt_path=last     # resume
+    python train.py experiment=foldnet_cpu
+    python train.py experiment=fold_policy state=petrik     # the folding policy: sep-CMA-ES, no Lightning
 
 Outputs in ``runs/<run_name>/``: checkpoints/{best.ckpt,last.ckpt}, tensorboard/,
 metrics.json (the test metrics of the best checkpoint), .hydra/ (the composed config).
@@ -21,6 +23,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from models.config import check, register
+from models.fold_search import POLICY_SEARCH, train_policy
 
 register()
 log = logging.getLogger("train")
@@ -39,6 +42,10 @@ def resolve_ckpt(ckpt_path: str | None, output_dir: Path) -> str | None:
 
 
 def train(cfg: DictConfig) -> dict:
+    if OmegaConf.select(cfg, "trainer._target_") == POLICY_SEARCH:
+        from evaluation.harness import revision
+
+        return train_policy(cfg, revision())
     check(cfg)
     out = Path(cfg.output_dir)
     L.seed_everything(cfg.seed, workers=True)

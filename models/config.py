@@ -24,6 +24,7 @@ class TrainConfig:
     ckpt_path: str | None = None
     target_step: int = 50
     test: bool = True
+    state: str | None = None  # experiment=fold_policy: the policy's state (petrik | ground_truth | foldnet)
 
 
 @dataclass
@@ -98,6 +99,11 @@ def register() -> None:
     cs.store(group="data", name="strip_schema", node=StripDataConfig)
     cs.store(group="model", name="hangnet_schema", node=ModelConfig)
     cs.store(group="model", name="foldnet_schema", node=FoldNetModelConfig)
+    from models.fold_search import ChainWorldConfig, FoldPolicyModelConfig, PolicySearchConfig
+
+    cs.store(group="data", name="fold_chain_schema", node=ChainWorldConfig)
+    cs.store(group="model", name="fold_policy_schema", node=FoldPolicyModelConfig)
+    cs.store(group="trainer", name="cmaes_schema", node=PolicySearchConfig)
 
 
 def check(cfg: DictConfig) -> None:

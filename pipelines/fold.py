@@ -5,7 +5,7 @@ neural folding controller that turns a state into the gripper's next motion (6.3
     midline = est.predict(rgb)     # rgb: uint8 (224, 224, 3) or (B, 224, 224, 3)
                                    # -> float32 (241, 3) or (B, 241, 3), metres, strip frame
     ctl = FoldingController.from_file("reports/fold_control/foldnet.pt")
-    phi = ctl.act(midline)         # radians in (-pi, pi) in the x-z plane, from +x towards +z
+    phi = ctl.act(midline)         # radians in [-pi, pi]: the gripper's next motion (`motion_direction`)
 
 The strip frame: origin at the fixed end, x along the flat strip, z up. Needs torch only (no
 Lightning, no simulator). The checkpoint (a Lightning checkpoint of
@@ -15,6 +15,7 @@ read with ``weights_only=True``: a file cannot run code.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,7 +93,7 @@ class StripStateEstimator:
 @dataclass
 class FoldingController:
     """The neural folding controller (eq. 6.1): ``act(state)`` -> the gripper's motion angle
-    phi, radians in (-pi, pi) in the strip's x-z plane from +x towards +z (`models.fold_policy`). ``state``
+    phi, radians in [-pi, pi] (`motion_direction`: 0 towards the fixed end, pi/2 up). ``state``
     is what the policy was trained on (``self.state``): ``petrik`` (3,) metres, or a midline
     (241, 3) / (723,) metres, strip frame (``ground_truth``, ``foldnet``: the output of
     `StripStateEstimator.predict` plugs in directly)."""
@@ -107,7 +108,7 @@ class FoldingController:
         state = hp.get("state")
         if state not in STATE_DIMS:
             raise ValueError(f"{path}: not a folding policy (hyper_parameters.state must be one of {sorted(STATE_DIMS)}, got {state!r})")
-        policy = FoldPolicy(STATE_DIMS[state], int(hp.get("hidden", HIDDEN)))
+        policy = FoldPolicy(STATE_DIMS[state], int(hp.get("hidden", HIDDEN)), float(hp.get("input_scale", 1.0)))
         try:
             policy.load_state_dict(weights)
         except RuntimeError as e:
@@ -118,7 +119,7 @@ class FoldingController:
 
     def save(self, path: str | Path, **info) -> None:
         """Write the policy as a plain ``{"state_dict", "hyper_parameters", "laundrylab"}`` file."""
-        hp = {"state": self.state, "hidden": self.policy.hidden_units}
+        hp = {"state": self.state, "hidden": self.policy.hidden_units, "input_scale": float(self.policy.input_scale)}
         torch.save({"state_dict": self.policy.state_dict(), "hyper_parameters": hp, "laundrylab": dict(info)}, Path(path))
 
     @torch.no_grad()
@@ -135,7 +136,22 @@ class FoldingController:
         x = torch.as_tensor(state.reshape(1, n), dtype=torch.float32)
         if not torch.isfinite(x).all():
             raise ValueError(f"the {self.state} state holds non-finite values")
-        return float(self.policy(x)[0])
+        return min(max(float(self.policy(x)[0]), -math.pi), math.pi)  # float32's pi is above float64's
+
+
+def motion_direction(phi: float) -> np.ndarray:
+    """The gripper's unit motion (dx, dz) in the strip's x-z plane for the motion angle phi
+    (eq. 6.1: relative to the horizontal axis), radians: measured from the horizontal pointing
+    towards the fixed end (-x) towards up (+z): 0 towards the fixed end, pi/2 straight up,
+    -pi/2 down, +-pi away from the fixed end. (Ours: the thesis does not say which way its
+    horizontal axis points. From -x, every folding motion lies well inside (-pi, pi), away
+    from the wrap-around of the policy's pi tanh output.)"""
+    return np.array([-math.cos(phi), math.sin(phi)])
+
+
+def motion_angle(dx: float, dz: float) -> float:
+    """The motion angle phi (radians, `motion_direction`'s convention) of the motion (dx, dz)."""
+    return math.atan2(dz, -dx)
 
 
 def arc_length(midline: np.ndarray) -> np.ndarray:
@@ -179,6 +195,14 @@ def petrik_state(midline: np.ndarray, table_tolerance: float = 0.004) -> np.ndar
     m = np.asarray(midline, float)
     if m.shape != (241, 3) or not np.isfinite(m).all():
         raise ValueError(f"midline must be a finite (241, 3) array, got shape {m.shape}")
-    off = np.flatnonzero(np.abs(m[:, 2]) > table_tolerance)
-    last = (off[0] - 1) if len(off) else len(m) - 1
-    return np.array([m[-1, 2], m[-1, 0], m[max(last, 0), 0]], np.float32)
+    return petrik_states(m[None], table_tolerance)[0]
+
+
+def petrik_states(midlines: np.ndarray, table_tolerance: float = 0.004) -> np.ndarray:
+    """`petrik_state` of a batch of midlines (B, N, 3) m -> float32 (B, 3)."""
+    m = np.asarray(midlines, float)
+    off = np.abs(m[..., 2]) > table_tolerance  # (B, N)
+    first = np.where(off.any(1), off.argmax(1), m.shape[1])  # first point off the table (N: none)
+    last = np.maximum(first - 1, 0)
+    b = np.arange(len(m))
+    return np.stack([m[:, -1, 2], m[:, -1, 0], m[b, last, 0]], axis=1).astype(np.float32)

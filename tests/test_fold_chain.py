@@ -49,16 +49,10 @@ def test_the_chain_is_deterministic_and_refuses_bad_input():
 
 
 def test_a_batch_of_chains_folds_along_a_path_to_first_contact_and_scores_it():
-    from synth.replay.chain import fold_batch
-    from synth.replay.fold import path_controller
+    from synth.replay.chain import fold_batch, path_policy
 
     props = _props([1e-3, 5e-3])
-    ctls = [path_controller("circular", 0.005, 0.006) for _ in range(2)]
-
-    def policy(ch):
-        return np.array([c({"grip": np.array([g[0], 0.0, g[1]])}) for c, g in zip(ctls, ch.grip)])
-
-    out = fold_batch(props, policy, step_m=0.005, max_steps=200, substeps=5)
+    out = fold_batch(props, path_policy(["circular"] * 2, 0.005, 0.006), step_m=0.005, max_steps=200, substeps=5)
     assert out["contact"].all() and (out["steps"] < 200).all() and np.isfinite(out["misalignment_m"]).all()
     assert np.abs(out["misalignment_m"]).max() < 0.2
     assert np.allclose(out["reward"], -0.01 * out["fx_mean_abs_n"] - np.abs(out["misalignment_m"]))
@@ -66,3 +60,9 @@ def test_a_batch_of_chains_folds_along_a_path_to_first_contact_and_scores_it():
     assert not none["contact"].any() and np.allclose(none["reward"], -1.0 - 0.01 * none["fx_mean_abs_n"])
     with pytest.raises(ValueError, match=r"\[-pi, pi\]"):
         fold_batch(props, lambda ch: np.array([0.0, np.nan]), max_steps=2, substeps=2)
+    # a path that ends without contact ends its chain's phase; a gripper pulled past the strip's reach ends it too
+    ended = fold_batch(props, lambda ch: (np.full(2, np.pi / 2), np.array([False, True])), step_m=0.0005, max_steps=5, substeps=2)
+    assert list(ended["steps"]) == [5, 0] and not ended["contact"][0]  # up 5 steps: a timeout, no contact
+    assert ended["contact"][1]  # ended at once: pushed straight to the fixed end, the strip buckles onto itself
+    pulled = fold_batch(props, lambda ch: np.full(2, np.pi), step_m=0.005, max_steps=50, substeps=2)  # away from the fixed end
+    assert (pulled["steps"] == 3).all() and not pulled["contact"].any()  # 0.4 m x 1.03 = 0.412 m: out of reach at the 3rd step

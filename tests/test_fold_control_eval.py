@@ -61,3 +61,26 @@ def test_the_controller_needs_its_policy_and_foldnet_its_checkpoint(tmp_path):
         run(compose_evaluate("fold_control", tmp_path))
     with pytest.raises(ConfigError, match="foldnet"):
         run(compose_evaluate("fold_control", tmp_path, "policy=p.pt", "state=foldnet"))
+
+
+def test_the_controller_ends_its_first_phase_when_its_state_shows_the_contact(tmp_path):
+    """The policy's controller stops (None) on a contact in the midline it sees, and only then."""
+    import numpy as np
+
+    from evaluation.fold_control.trials import Spec, make_controller
+    from synth.replay.fold import FoldEnvConfig
+
+    torch.manual_seed(0)
+    policy = tmp_path / "gt.pt"
+    FoldingController(FoldPolicy(723), "ground_truth").save(policy)
+    env = FoldEnvConfig()
+    act = make_controller(Spec("controller", 0, 1_000_000), None, env, str(policy), "ground_truth", None)
+    s = np.linspace(0, 0.4, 241)
+    flat = np.stack([s, np.zeros_like(s), np.zeros_like(s)], 1)
+    grip = {"grip": np.array([0.4, 0.0, 0.0])}
+    phi = act({"midline": flat, **grip})
+    assert isinstance(phi, float) and -np.pi <= phi <= np.pi
+    folded = flat.copy()  # the outer half laid back over the inner half, 4 mm above it
+    folded[121:, 0] = 0.4 - s[121:]
+    folded[121:, 2] = 0.004
+    assert act({"midline": folded, **grip}) is None

@@ -56,17 +56,38 @@ def _constant(phi, cfg, env, index, seed):
 
 
 @pytest.mark.parametrize("kind", ["triangular", "circular"])
-def test_baseline_paths_start_at_the_grasp_point_and_end_above_the_fixed_end(kind):
+def test_baseline_paths_start_at_the_grasp_point_end_above_the_fixed_end_and_then_stop(kind):
     ctl = path_controller(kind, 0.005, 0.006)
     grip, phis = np.array([0.4, 0.0, 0.0]), []
-    for _ in range(400):
-        phi = ctl({"grip": grip})
+    while (phi := ctl({"grip": grip})) is not None:
         phis.append(phi)
-        grip = grip + 0.005 * np.array([math.cos(phi), 0, math.sin(phi)])
+        grip = grip + 0.005 * np.array([-math.cos(phi), 0, math.sin(phi)])
+        assert len(phis) < 400
     assert np.linalg.norm(grip - [0, 0, 0.006]) < 0.01
-    assert phis[0] == pytest.approx(3 * math.pi / 4, abs=0.05) if kind == "triangular" else phis[0] == pytest.approx(math.pi / 2, abs=0.1)
+    expected = (2 * math.hypot(0.2, 0.2) if kind == "triangular" else math.pi * 0.2) / 0.005
+    assert abs(len(phis) - expected) <= 2  # one step per 5 mm of the path
+    assert phis[0] == pytest.approx(math.pi / 4, abs=0.05) if kind == "triangular" else phis[0] == pytest.approx(math.pi / 2, abs=0.1)
     with pytest.raises(ValueError, match="triangular or circular"):
         path_controller("spiral", 0.005)
+
+
+def test_the_environment_measures_the_first_contact_and_the_controller_ends_the_phase(strip_cfg):
+    """The circular path runs to its end although the strip touched itself on the way (the
+    contact is measured, it does not stop the path), and the None at its end starts the straight
+    phase; a timeout has none."""
+    cfg = plain(strip_cfg)
+    env = FoldEnvConfig(settle_steps=2, settle_start_steps=2)
+    sim = FoldingEnv(cfg, env, 0, 11)
+    ctl = path_controller("circular", env.step_m, env.target_height_m)
+    while not sim.step(ctl(sim.observe())):
+        pass
+    assert sim.ended == "controller" and sim.contact is not None and 0 <= sim.contact_step < sim.steps
+    assert sim.steps == pytest.approx(math.pi * sim.length / 2 / env.step_m, abs=3)
+    ep = sim.finish()
+    assert ep.contact and ep.ended == "controller" and np.allclose(ep.grip[-1], [0, 0, env.target_height_m], atol=1e-3)
+    assert ep.reward == pytest.approx(-abs(ep.misalignment_m) - env.alpha * ep.fx_mean_abs_n)
+    timeout = run_episode(cfg, SHORT, 0, 11, lambda obs: math.pi / 2)
+    assert timeout.ended == "timeout" and timeout.steps == SHORT.max_steps and timeout.grip[-1][2] == pytest.approx(0.05, abs=1e-6)
 
 
 @pytest.mark.slow

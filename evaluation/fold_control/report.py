@@ -31,15 +31,17 @@ def _name(method: str, state: str) -> str:
 
 def table(m: dict, state: str) -> Table:
     t = Table(["method", "episodes", "contact", "mean abs d mm", "std mm", "median mm", "within 5 mm", "within 10 mm",
-               "max abs f_x N", "mean slip mm", "failures"],
+               "max abs f_x N", "mean slip mm", "timeouts", "failures"],
               title="Misalignment at first contact (eq. 6.6) and what the strip suffered")  # fmt: skip
     for meth, s in m["methods"].items():
         t.add([_name(meth, state), s["episodes"], _pct(s["contact_rate"]), _mm(s["misalignment_mean_m"]), _mm(s["misalignment_std_m"]),
                _mm(s["misalignment_median_m"]), _pct(s["within_5mm"]), _pct(s["within_10mm"]),
-               "-" if s["fx_max_n"] is None else f"{s['fx_max_n']:.2f}", _mm(s["slip_mean_m"]), s["failures"]])  # fmt: skip
+               "-" if s["fx_max_n"] is None else f"{s['fx_max_n']:.2f}", _mm(s["slip_mean_m"]), s.get("timeouts", "-"),
+               s["failures"]])  # fmt: skip
     t.note = ("d: the lower branch's length from the first contact point to the fixed end minus the upper branch's from it to the "
               "moving end; > 0 the moving end falls short. Shares over all episodes (no contact is a miss). The same held-out "
-              "strips for every method.")  # fmt: skip
+              "strips for every method. Timeouts: first phases that the controller did not end within N_max steps; failures: "
+              "episodes that left the strip scene's physics checks (stretch, tracking, ...).")  # fmt: skip
     return t
 
 

@@ -47,24 +47,28 @@ def file_sha(path: str | None) -> str | None:
 
 
 def make_controller(spec: Spec, cfg, env, policy: str | None, state: str, foldnet: str | None):
-    """The episode's controller: a baseline path for its strip, or the policy on its state."""
+    """The episode's controller: a baseline path for its strip, or the policy on its state,
+    which ends the first phase when it sees the strip touch itself in that state (the
+    simulated midline for ``petrik`` and ``ground_truth``, FoldNet's estimate for ``foldnet``:
+    the rule of `pipelines.fold.self_contact` with the environment's gap and arc ratio)."""
     from synth.replay.fold import baseline
 
     if spec.method != "controller":
         return baseline(spec.method, cfg, env, spec.episode, spec.seed)
-    from pipelines.fold import FoldingController, StripStateEstimator, petrik_state
+    from pipelines.fold import FoldingController, StripStateEstimator, petrik_state, self_contact
 
     ctl = FoldingController.from_file(policy)
     if ctl.state != state:
         raise ValueError(f"{policy} is a {ctl.state} policy; state={state} was asked for")
     est = StripStateEstimator.from_checkpoint(foldnet) if state == "foldnet" else None
+    known: dict = {}
 
-    def act(obs: dict) -> float:
-        if state == "petrik":
-            return ctl.act(petrik_state(obs["midline"]))
-        if state == "foldnet":
-            return ctl.act(est.predict(obs["rgb"]))
-        return ctl.act(obs["midline"])
+    def act(obs: dict) -> float | None:
+        known.setdefault("length", float(obs["grip"][0]))  # the strip's length, from where it was grasped flat
+        seen = est.predict(obs["rgb"]).astype(float) if state == "foldnet" else obs["midline"]
+        if self_contact(seen, env.contact_gap_m, env.contact_min_arc_ratio * known["length"]) is not None:
+            return None  # the controller sees the first contact in its state: the straight phase follows
+        return ctl.act(petrik_state(seen) if state == "petrik" else seen)
 
     return act
 

@@ -6,12 +6,18 @@ Strip frame (as the dataset's): origin at the fixed end's midline point, x along
 strip, z up, metres. One end is fixed to the table, held by a fixed constraint whose force is
 read every control step (`StripWorld.fixed_end_force`; never shown to a controller); the
 other is grasped at x = L. Each control step the controller gives the gripper's motion angle
-phi (eq. 6.1, radians in [-pi, pi], in the x-z plane from +x towards +z: 0 away from the
-fixed end, pi/2 up, +-pi towards the fixed end, -pi/2 down) and the gripper moves ``step_m``
-along (cos phi, 0, sin phi) over one 60 Hz frame of the strip scene's physics.
-The first phase ends at the strip's first contact with itself (`pipelines.fold.self_contact`
-on the 241-point midline) or after ``max_steps``; then the gripper moves in a straight line,
-``step_m`` per frame, to the target end point above the fixed end, and the strip settles.
+phi (eq. 6.1, radians in [-pi, pi] from the horizontal towards the fixed end, up positive:
+0 towards the fixed end, pi/2 up, -pi/2 down, +-pi away; `pipelines.fold.motion_direction`)
+and the gripper moves ``step_m`` along (-cos phi, 0, sin phi) over one 60 Hz frame of the
+strip scene's physics.
+The first phase ends when the controller says so (it gives None instead of an angle: a
+fixed path when it is done, the neural controller when it perceives the strip's first
+contact with itself in the state it sees) or after ``max_steps`` control steps (a timeout);
+after a controller's end the gripper moves in a straight line, ``step_m`` per frame, to the
+target end point above the fixed end, and the strip settles. The environment itself looks
+for the first contact in the simulated 241-point midline (`pipelines.fold.self_contact`)
+every frame: it measures d there and never ends a phase on it (ground truth measures, the
+controller decides).
 
 Reward (eqs. 6.4-6.6): R = alpha * sum_i r_i + r_f with r_i = -|f_x| / N over the N control
 steps of the first phase (so alpha times the mean |f_x|, N) and r_f = -|d| (m), d the layer
@@ -40,14 +46,15 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pipelines import paths
-from pipelines.fold import layer_misalignment, self_contact
+from pipelines.fold import layer_misalignment, motion_angle, motion_direction, self_contact
 from synth.scenes.strip import TABLE_DEPTH, StripWorld, TrajectoryDraw, background_pictures, render_frame, sample_trajectory
 from synth.world import PhysicsFailure
 
 
-@dataclass(frozen=True)
+@dataclass
 class FoldEnvConfig:
-    """The environment's settings (ours where the thesis gives none)."""
+    """The environment's settings (ours where the thesis gives none). Not frozen: Hydra
+    overrides (``env.max_steps=...``) must be able to set its fields in a composed config."""
 
     step_m: float = 0.0025  # gripper motion per control step (one 60 Hz frame): 0.15 m/s, the dataset's paths' speed
     max_steps: int = 480  # N_max: control steps without contact before the episode times out (8 s)
@@ -81,6 +88,8 @@ class Episode:
     seed: int
     contact: bool
     steps: int  # control steps of the first phase
+    ended: str  # how the first phase ended: "controller" (it stopped: saw contact, or its path is done) or "timeout"
+    contact_step: int  # control steps before the first contact (-1: none; == steps: after the first phase)
     misalignment_m: float  # d at first contact (nan without contact)
     fx_mean_abs_n: float  # mean |f_x| over the first phase
     fx_max_abs_n: float  # max |f_x| over the whole episode
@@ -126,6 +135,7 @@ class FoldingEnv:
             try:
                 for _ in range(env.settle_start_steps):
                     self._frame(self.grip)
+                self.controlled = True
                 break
             except PhysicsFailure:  # unstable at rest (the writer redraws these too): the next strip
                 self.world.close()
@@ -144,6 +154,9 @@ class FoldingEnv:
         self.steps = 0
         self.contact: tuple[int, int] | None = None
         self.d_contact = float("nan")
+        self.contact_step = -1
+        self.ended = ""
+        self.controlled = False  # the strip settles before control: no contact is looked for
         self.fx: list[float] = []
         self.fx_max = 0.0
         self.lifted = np.zeros(len(self.world.rest), bool)
@@ -177,6 +190,11 @@ class FoldingEnv:
         fixed = float(np.linalg.norm(nodes[self.world.fixed] - self.world.rest[self.world.fixed], axis=1).max())
         if fixed > ch.fixed_end_tolerance:
             raise PhysicsFailure("fixed_end", f"fixed end moved {fixed * 1e3:.1f} mm after {self.steps} steps")
+        if self.contact is None and self.controlled:  # the first contact, wherever it comes: it measures, never decides
+            mid = self.world.midline()
+            c = self_contact(mid, self.env.contact_gap_m, self.env.contact_min_arc_ratio * self.length)
+            if c is not None:
+                self.contact, self.d_contact, self.contact_step = c, layer_misalignment(mid, c), self.steps
         self.lifted |= nodes[:, 2] > 1.5 * self.cfg.cloth.collision_margin - TABLE_DEPTH
         resting = ~self.lifted
         if resting.any():
@@ -191,28 +209,36 @@ class FoldingEnv:
             self._grip.append(self.grip.astype(np.float32))
 
     def step(self, phi) -> bool:
-        """Move the gripper ``step_m`` along phi; True when the first phase is over."""
+        """Move the gripper ``step_m`` along phi (not below the table top: the target's
+        height is clamped at 0); ``phi=None``: the controller ends the first phase (it saw
+        the contact, or its path is done). True when the first phase is over (ended, or
+        ``max_steps`` control steps: a timeout)."""
         if self.done:
             raise RuntimeError("the first phase is over: call finish()")
+        if phi is None:
+            self.done, self.ended = True, "controller"
+            return True
         phi = check_angle(phi)
         e = self.env
-        self._frame(self.grip + e.step_m * np.array([math.cos(phi), 0.0, math.sin(phi)]))
+        dx, dz = motion_direction(phi)
+        target = self.grip + e.step_m * np.array([dx, 0.0, dz])
+        target[2] = max(target[2], 0.0)
+        self._frame(target)
         self.steps += 1
         self.fx.append(abs(self._last_fx))
         self._record()
-        mid = self.world.midline()
-        c = self_contact(mid, e.contact_gap_m, e.contact_min_arc_ratio * self.length)
-        if c is not None:
-            self.contact, self.d_contact = c, layer_misalignment(mid, c)
-        self.done = c is not None or self.steps >= e.max_steps
+        self.done = self.steps >= e.max_steps
+        if self.done:
+            self.ended = "timeout"
         return self.done
 
     def finish(self) -> Episode:
-        """The straight phase to the target end point (only after contact), the settling (the
-        strip's shape at its end is the last of ``midlines``), the outcome; closes the world."""
+        """The straight phase to the target end point (when the controller ended the first
+        phase, not after a timeout), the settling (the strip's shape at its end is the last of
+        ``midlines``), the outcome; closes the world."""
         e = self.env
         try:
-            if self.contact is not None:
+            if self.ended == "controller":
                 target = np.array([0.0, 0.0, e.target_height_m])
                 n = max(1, int(math.ceil(np.linalg.norm(target - self.grip) / e.step_m)))
                 start = self.grip.copy()
@@ -234,7 +260,8 @@ class FoldingEnv:
         contact = self.contact is not None  # d is read at first contact: a later failure does not undo it
         r_f = -abs(self.d_contact) if contact else e.no_contact_reward
         return Episode(
-            self.index, self.seed, contact, self.steps, self.d_contact if contact else float("nan"),
+            self.index, self.seed, contact, self.steps, self.ended or "failed", self.contact_step,
+            self.d_contact if contact else float("nan"),
             fx_mean, self.fx_max, self.slip, float(-e.alpha * fx_mean + r_f), self.length, self.attempts, failure,
             np.stack(self._mid), np.stack(self._grip),
         )  # fmt: skip
@@ -246,7 +273,7 @@ class FoldingEnv:
         return self._episode(err.reason)
 
 
-Controller = Callable[[dict], float]
+Controller = Callable[[dict], "float | None"]
 
 
 def run_episode(strip_cfg, env: FoldEnvConfig, index: int, seed: int, controller: Controller, render: bool = False) -> Episode:
@@ -255,7 +282,7 @@ def run_episode(strip_cfg, env: FoldEnvConfig, index: int, seed: int, controller
         sim = FoldingEnv(strip_cfg, env, index, seed, render)
     except PhysicsFailure as err:  # no stable strip: an episode that never started
         nan = float("nan")
-        return Episode(int(index), int(seed), False, 0, nan, nan, nan, nan, env.no_contact_reward, nan,
+        return Episode(int(index), int(seed), False, 0, "failed", -1, nan, nan, nan, nan, env.no_contact_reward, nan,
                        int(strip_cfg.checks.max_attempts), err.reason)  # fmt: skip
     try:
         while not sim.step(controller(sim.observe())):
@@ -311,10 +338,12 @@ def path_controller(kind: str, step_m: float, end_height: float = 0.006) -> Cont
             poly = paths.triangular(pick, place, length / 2, 0.5) if kind == "triangular" else paths.circular(pick, place, 128, 1.0)
             state["pts"] = paths.resample(poly, max(2, int(round(paths.length(poly) / step_m)) + 1))
         pts = state["pts"]
-        k = min(state["k"], len(pts) - 1)
+        k = state["k"]
+        if k >= len(pts):
+            return None  # the path is done: the gripper is above the fixed end
         state["k"] += 1
         v = pts[k] - obs["grip"]
-        return math.atan2(v[2], v[0])
+        return motion_angle(v[0], v[2])
 
     return act
 
