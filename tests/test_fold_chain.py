@@ -66,3 +66,21 @@ def test_a_batch_of_chains_folds_along_a_path_to_first_contact_and_scores_it():
     assert ended["contact"][1]  # ended at once: pushed straight to the fixed end, the strip buckles onto itself
     pulled = fold_batch(props, lambda ch: np.full(2, np.pi), step_m=0.005, max_steps=50, substeps=2)  # away from the fixed end
     assert (pulled["steps"] == 3).all() and not pulled["contact"].any()  # 0.4 m x 1.03 = 0.412 m: out of reach at the 3rd step
+
+
+def test_contact_is_ball_to_segment_and_d_follows_the_arc_lengths():
+    """The outer half laid back over the inner half 4 mm above it, each ball between two of the
+    lower layer (10.8 mm from them, 4 mm from their segment), its end 1 cm short of the fixed
+    end: a contact, d = +1 cm; raised to 8 mm, none."""
+    from synth.replay.chain import first_contacts
+
+    seg, n = 0.02, 25
+    x = np.zeros((2, n, 2))
+    x[:, :13, 0] = np.arange(13) * seg
+    k = np.arange(1, 13)
+    x[:, 12 + k, 0] = 0.25 - seg * k
+    x[0, 13:, 1], x[1, 13:, 1] = 0.004, 0.008
+    hit, s_lower, s_upper = first_contacts(x, np.full(2, seg), 0.006, 0.3)
+    assert list(hit) == [True, False]
+    assert s_lower[0] - ((n - 1) * seg - s_upper[0]) == pytest.approx(0.01, abs=1e-9)
+

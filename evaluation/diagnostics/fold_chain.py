@@ -17,6 +17,7 @@ scale), joint damping = ``damping_scale`` x its stiffness. The chosen pair is
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--report", default="reports/fold_control")
     ap.add_argument("--stiffness", type=float, nargs="+", default=[0.002, 0.005, 0.01, 0.02, 0.05])
-    ap.add_argument("--damping", type=float, nargs="+", default=[0.001, 0.01, 0.1])
+    ap.add_argument("--damping", type=float, nargs="+", default=[0.001, 0.1, 1.0])
     a = ap.parse_args(argv)
     from synth.replay.chain import chain_properties, fold_batch, path_policy
 
@@ -60,17 +61,16 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(rows)} strips with contact in the strip scene ({a.report}); cloth mean d (mm): "
           + ", ".join(f"{k} {1e3 * d_cloth[np.array(kinds) == k].mean():.1f}" for k in ("triangular", "circular")))  # fmt: skip
     print("stiffness_scale damping_scale | chain mean d tri / circ (mm) | mean |chain - cloth| (mm) | corr | no contact")
-    for s in a.stiffness:
-        for dmp in a.damping:
-            props = chain_properties(params, s, dmp)
-            out = fold_batch(props, path_policy(kinds), step_m=0.0025, max_steps=480)
-            d = out["misalignment_m"]
-            ok = np.isfinite(d)
-            m = {k: 1e3 * np.nanmean(np.where(np.array(kinds) == k, d, np.nan)) for k in ("triangular", "circular")}
-            diff = 1e3 * np.abs(d - d_cloth)[ok].mean()
-            corr = np.corrcoef(d[ok], d_cloth[ok])[0, 1] if ok.sum() > 2 else float("nan")
-            print(f"{s:15g} {dmp:13g} | {m['triangular']:8.1f} / {m['circular']:6.1f} | {diff:8.1f} | {corr:+.2f} | {(~ok).sum()}")
-
+    for s, dmp in itertools.product(a.stiffness, a.damping):
+        props = chain_properties(params, s, dmp)
+        out = fold_batch(props, path_policy(kinds), step_m=0.0025, max_steps=480)
+        d = out["misalignment_m"]
+        ok = np.isfinite(d)
+        m = {k: 1e3 * np.nanmean(np.where(np.array(kinds) == k, d, np.nan)) for k in ("triangular", "circular")}
+        diff = 1e3 * np.abs(d - d_cloth)[ok].mean()
+        corr = np.corrcoef(d[ok], d_cloth[ok])[0, 1] if ok.sum() > 2 and np.std(d[ok]) > 0 else float("nan")
+        print(f"{s:15g} {dmp:13g} | {m['triangular']:8.1f} / {m['circular']:6.1f} | {diff:8.1f} | "
+              f"{corr:+.2f} | {(~ok).sum()}")
 
 if __name__ == "__main__":
     main()

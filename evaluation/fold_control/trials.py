@@ -60,7 +60,12 @@ def make_controller(spec: Spec, cfg, env, policy: str | None, state: str, foldne
     ctl = FoldingController.from_file(policy)
     if ctl.state != state:
         raise ValueError(f"{policy} is a {ctl.state} policy; state={state} was asked for")
-    est = StripStateEstimator.from_checkpoint(foldnet) if state == "foldnet" else None
+    est = None
+    if state == "foldnet":
+        import torch
+
+        torch.set_num_threads(1)  # one thread per episode process: the same estimates for any worker count or machine
+        est = StripStateEstimator.from_checkpoint(foldnet)
     known: dict = {}
 
     def act(obs: dict) -> float | None:

@@ -159,35 +159,26 @@ def _step(x, v, w, seg, alpha_bend, gamma, target, substeps, h, active):  # prag
 
 
 def first_contacts(x: np.ndarray, seg: np.ndarray, gap: float, min_arc_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per chain of ``x`` (B, n, 2) m: whether two balls are closer than ``gap`` m while more
-    than ``min_arc_ratio`` of the length apart along the chain (the flap meeting the lower layer;
-    the rule of `pipelines.fold.self_contact`), and the closest such pair (i < j), (B,) each."""
+    """Per chain of ``x`` (B, n, 2) m: whether a ball is closer than ``gap`` m to a segment more
+    than ``min_arc_ratio`` of the length away along the chain (the flap meeting the lower layer;
+    the rule of `pipelines.fold.self_contact`, on the chain's segments: a ball lying between two
+    balls of the other layer touches it although both are farther than the gap), and for the
+    closest such pair the arc positions (m from the fixed end) of its lower and upper points,
+    (B,) each."""
     B, n = x.shape[:2]
-    d = np.linalg.norm(x[:, :, None] - x[:, None, :], axis=-1)  # (B, n, n)
-    k = np.arange(n)
-    far = (k[None, :] - k[:, None])[None] * seg[:, None, None] > min_arc_ratio * seg[:, None, None] * (n - 1)
-    d = np.where(far, d, np.inf).reshape(B, -1)
-    best = d.argmin(1)
-    hit = d[np.arange(B), best] < gap
-    return hit, best // n, best % n
-
-
-def misalignment(x: np.ndarray, j: np.ndarray, seg: np.ndarray, min_arc_ratio: float) -> np.ndarray:
-    """d (m) per chain of ``x`` (B, n, 2) whose ball j (B,) touches the lower layer: the lower
-    branch's length from the fixed end to ball j's projection on it (the nearest point of the
-    segments more than ``min_arc_ratio`` of the length before ball j) minus the upper branch's
-    length from ball j to the moving end (`pipelines.fold.layer_misalignment` on the chain)."""
-    B, n = x.shape[:2]
-    a, b = x[:, :-1], x[:, 1:]  # (B, n-1, 2) segments
-    p = x[np.arange(B), j][:, None]  # (B, 1, 2)
-    ab = b - a
-    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab**2).sum(-1), 1e-18), 0.0, 1.0)
+    a = x[:, None, :-1]  # (B, 1, n-1, 2) segment starts
+    ab = x[:, None, 1:] - a
+    p = x[:, :, None]  # (B, n, 1, 2) balls
+    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab**2).sum(-1), 1e-18), 0.0, 1.0)  # (B, n, n-1)
     dist = np.linalg.norm(a + t[..., None] * ab - p, axis=-1)
-    k = np.arange(n - 1)[None]
-    dist = np.where(k + 1 < j[:, None] - min_arc_ratio * (n - 1), dist, np.inf)
+    ball = np.arange(n)[None, :, None]
+    proj = np.arange(n - 1)[None, None, :] + t  # the nearest point's position along the chain, in segments
+    dist = np.where(np.abs(ball - proj) > min_arc_ratio * (n - 1), dist, np.inf).reshape(B, -1)
     best = dist.argmin(1)
-    s_lower = (best + t[np.arange(B), best]) * seg
-    return s_lower - (n - 1 - j) * seg
+    hit = dist[np.arange(B), best] < gap
+    s_ball = (best // (n - 1)) * seg
+    s_proj = proj.reshape(B, -1)[np.arange(B), best] * seg
+    return hit, np.minimum(s_ball, s_proj), np.maximum(s_ball, s_proj)
 
 
 def fold_batch(props: ChainProperties, policy, step_m: float = 0.0025, max_steps: int = 480, gap: float = 0.006,
@@ -197,7 +188,7 @@ def fold_batch(props: ChainProperties, policy, step_m: float = 0.0025, max_steps
     the strip: each control step ``policy(chain)`` gives phi (B,) radians, or (phi, done) with
     done (B,) bool for the chains whose controller ends the first phase (a path that is done),
     and every gripper still in its first phase moves ``step_m`` along phi (not below the table
-    top: its height is clamped at 0). A chain ends at its first contact (which decides for
+    top: its height is clamped at 0). A chain ends at its first contact (`first_contacts`) (which decides for
     the policy: in the chain world the policy's state is the simulated one), after
     ``max_steps`` control steps, or when the gripper is more than (1 + ``max_stretch``) x the
     length from the fixed end (the strip scene fails such a pull as stretched: no contact).
@@ -239,10 +230,10 @@ def fold_batch(props: ChainProperties, policy, step_m: float = 0.0025, max_steps
         steps += folding
         idx = np.flatnonzero(active)
         hit = np.zeros(B, bool)
-        hit[idx], _, j = first_contacts(ch.x[idx], ch.seg[idx], gap, min_arc_ratio)
-        new = idx[hit[idx]]
-        if len(new):
-            d[new] = misalignment(ch.x[new], j[hit[idx]], ch.seg[new], min_arc_ratio)
+        hit[idx], s_lower, s_upper = first_contacts(ch.x[idx], ch.seg[idx], gap, min_arc_ratio)
+        new = hit[idx]
+        # d (eq. 6.6): the lower branch's length from the contact to the fixed end minus the upper branch's to the moving end
+        d[idx[new]] = (s_lower - (length[idx] - s_upper))[new]
         reach = np.linalg.norm(ch.grip, axis=1) <= (1 + max_stretch) * length
         active &= ~hit & reach & ~(folding & (steps >= max_steps)) & (held < settle_steps)
     fx_mean = fx_sum / np.maximum(steps, 1)
