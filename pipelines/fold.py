@@ -4,7 +4,7 @@ neural folding controller that turns a state into the gripper's next motion (6.3
     est = StripStateEstimator.from_checkpoint("runs/foldnet/checkpoints/best.ckpt")
     midline = est.predict(rgb)     # rgb: uint8 (224, 224, 3) or (B, 224, 224, 3)
                                    # -> float32 (241, 3) or (B, 241, 3), metres, strip frame
-    ctl = FoldingController.from_file("reports/fold_control/foldnet.pt")
+    ctl = FoldingController.from_file("reports/fold_control/policies/foldnet/policy.pt")
     phi = ctl.act(midline)         # radians in [-pi, pi]: the gripper's next motion (`motion_direction`)
 
 The strip frame: origin at the fixed end, x along the flat strip, z up. Needs torch only (no

@@ -84,3 +84,16 @@ def test_contact_is_ball_to_segment_and_d_follows_the_arc_lengths():
     assert list(hit) == [True, False]
     assert s_lower[0] - ((n - 1) * seg - s_upper[0]) == pytest.approx(0.01, abs=1e-9)
 
+
+
+def test_the_calibration_probe_folds_the_report_strips_on_the_chain(tmp_path, capsys):
+    import json
+
+    from evaluation.diagnostics.fold_chain import main
+
+    rows = [{"method": m, "episode": 0, "seed": 1_000_000, "attempts": 1, "contact": True, "misalignment_m": 0.02}
+            for m in ("triangular", "circular")]  # fmt: skip
+    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    main(["--report", str(tmp_path), "--stiffness", "0.01", "--damping", "0.1"])
+    out = capsys.readouterr().out
+    assert "2 strips with contact" in out and out.strip().splitlines()[-1].split()[:2] == ["0.01", "0.1"]
