@@ -190,8 +190,10 @@ def petrik_state(midline: np.ndarray, table_tolerance: float = 0.004) -> np.ndar
     """The original 3-number state (Petrik and Kyrki), float32 (3,), metres, strip frame: the
     grasp point's (the moving end's) height and horizontal position, and the horizontal
     position of the contact point, read here (ours: the thesis does not define it further)
-    as where the strip leaves the table: the last point of the run from the fixed end that
-    lies within ``table_tolerance`` m of the flat strip's height (z = 0)."""
+    as where the strip's hanging part meets the table: going from the grasped end towards the
+    fixed end, the first point within ``table_tolerance`` m of the flat strip's height
+    (z = 0). (Read from the fixed end instead, a buckle of the pushed strip near the fixed
+    end would put it there.)"""
     m = np.asarray(midline, float)
     if m.shape != (241, 3) or not np.isfinite(m).all():
         raise ValueError(f"midline must be a finite (241, 3) array, got shape {m.shape}")
@@ -201,8 +203,8 @@ def petrik_state(midline: np.ndarray, table_tolerance: float = 0.004) -> np.ndar
 def petrik_states(midlines: np.ndarray, table_tolerance: float = 0.004) -> np.ndarray:
     """`petrik_state` of a batch of midlines (B, N, 3) m -> float32 (B, 3)."""
     m = np.asarray(midlines, float)
-    off = np.abs(m[..., 2]) > table_tolerance  # (B, N)
-    first = np.where(off.any(1), off.argmax(1), m.shape[1])  # first point off the table (N: none)
-    last = np.maximum(first - 1, 0)
+    on = np.abs(m[..., 2]) <= table_tolerance  # (B, N)
+    n = m.shape[1]
+    last = np.where(on.any(1), n - 1 - on[:, ::-1].argmax(1), 0)  # the on-table point nearest the grasped end
     b = np.arange(len(m))
     return np.stack([m[:, -1, 2], m[:, -1, 0], m[b, last, 0]], axis=1).astype(np.float32)

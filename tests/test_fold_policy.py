@@ -104,5 +104,8 @@ def test_petrik_state_reads_grasp_point_and_table_lift_off():
     m = np.c_[s, np.zeros(241), np.where(s > 0.3, (s - 0.3) * 0.5, 0.0)]
     z, x, contact = petrik_state(m)
     assert z == pytest.approx(0.05) and x == pytest.approx(0.4) and contact == pytest.approx(0.3 + 0.008, abs=0.003)
+    buckled = m.copy()  # a buckle near the fixed end does not move the contact point
+    buckled[5:15, 2] = 0.01
+    assert petrik_state(buckled)[2] == pytest.approx(contact)
     with pytest.raises(ValueError, match=r"\(241, 3\)"):
         petrik_state(m[:10])
