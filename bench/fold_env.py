@@ -29,7 +29,7 @@ def env_rate(steps: int, render: bool) -> float:
     t0 = time.perf_counter()
     for k in range(steps):
         sim.observe()
-        sim.step(math.radians(135) if k < steps // 2 else math.radians(180))
+        sim.step(math.radians(45) if k < steps // 2 else 0.0)  # up towards the fixed end, then towards it
     rate = steps / (time.perf_counter() - t0)
     sim.world.close()
     return rate
