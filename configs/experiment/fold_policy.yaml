@@ -11,7 +11,7 @@ run_name: fold_policy_${state}
 test: false
 trainer:
   # ours: start from the policy that imitates the circular path, steps of 0.1 about it. From all-zero
-  # parameters with sigma0=1 (trainer.init=zeros trainer.sigma0=1.0) the search found no fold better
-  # than the paths in 150 generations (docs/fold.md)
+  # parameters with sigma0=1 (trainer.init=zeros trainer.sigma0=1.0) the best policy in 150
+  # generations folded worse than the triangular path (docs/fold.md)
   init: circular
   sigma0: 0.1
