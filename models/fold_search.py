@@ -172,23 +172,32 @@ class Problem:
             p = sample_trajectory(strip, s, rng).params
             ks, ds = math.exp(rng.uniform(lo_k, hi_k)), math.exp(rng.uniform(lo_d, hi_d))
             rows.append((p["strip_length"], p["strip_mass"], ks * p["strip_bending"], ds * ks * p["strip_bending"]))
-        self.props = np.array(rows)  # (S, 4): length m, mass kg, stiffness N m / rad, damping N m s / rad
-        self.ChainProperties = ChainProperties
+        # length m, mass kg, stiffness N m / rad, damping N m s / rad (`synth.replay.chain.chain_properties` with per-strip scales)
+        self.chains = ChainProperties(*np.array(rows).T)
         self.env = FoldEnvConfig(**dict(w.env))
         self.chain_kw = {"balls": int(w.balls), "substeps": int(w.substeps)}
         self.noise = None
         if residuals is not None:  # FoldNet's error, one residual per chain and control step
             self.noise = (residuals, rngs[0].integers(0, len(residuals), (len(rngs), self.env.max_steps)))
 
+    def fold(self, chains, policy) -> dict:
+        """`fold_batch` of ``chains`` under ``policy`` with this problem's environment settings."""
+        from synth.replay.chain import fold_batch
+
+        e = self.env
+        return fold_batch(chains, policy, e.step_m, e.max_steps, e.contact_gap_m, e.contact_min_arc_ratio, e.alpha, e.no_contact_reward,
+                          target_height=e.target_height_m, settle_steps=e.settle_steps, **self.chain_kw)  # fmt: skip
+
     def rewards(self, thetas: np.ndarray) -> dict:
         """Fold every strip with every candidate (P, n): the `fold_batch` outcomes as (P, S)."""
+        from dataclasses import astuple
+
         from pipelines.fold import petrik_states
-        from synth.replay.chain import first_contacts, fold_batch
+        from synth.replay.chain import ChainProperties, first_contacts
 
-        P, S = len(thetas), len(self.props)
-        props = self.ChainProperties(*(np.tile(self.props[:, c], P) for c in range(4)))
+        P, S = len(thetas), len(self.chains.length)
+        chains = ChainProperties(*(np.tile(v, P) for v in astuple(self.chains)))
         step = {"k": 0}
-
         e = self.env
 
         def policy(ch):
@@ -204,21 +213,15 @@ class Problem:
             phi = batched_phi(thetas, x.reshape(P, S, -1).astype(float), self.hidden, self.input_scale).reshape(-1)
             return phi if done is None else (phi, done)
 
-        out = fold_batch(props, policy, e.step_m, e.max_steps, e.contact_gap_m, e.contact_min_arc_ratio, e.alpha, e.no_contact_reward,
-                         **self.chain_kw)  # fmt: skip
-        return {k: np.asarray(v).reshape(P, S) for k, v in out.items()}
+        return {k: np.asarray(v).reshape(P, S) for k, v in self.fold(chains, policy).items()}
 
     def baselines(self) -> dict:
         """The triangular and circular paths on these chains: mean reward, contact rate and mean |d|."""
-        from synth.replay.chain import fold_batch, path_policy
+        from synth.replay.chain import path_policy
 
-        e, S, res = self.env, len(self.props), {}
-        for kind in ("triangular", "circular"):
-            props = self.ChainProperties(*(self.props[:, c] for c in range(4)))
-            out = fold_batch(props, path_policy([kind] * S, e.step_m, e.target_height_m), e.step_m, e.max_steps, e.contact_gap_m,
-                             e.contact_min_arc_ratio, e.alpha, e.no_contact_reward, **self.chain_kw)  # fmt: skip
-            res[kind] = summary(out)
-        return res
+        e, S = self.env, len(self.chains.length)
+        return {kind: summary(self.fold(self.chains, path_policy([kind] * S, e.step_m, e.target_height_m)))
+                for kind in ("triangular", "circular")}
 
 
 def summary(out: dict) -> dict:
@@ -237,7 +240,7 @@ def imitation_start(cfg, kind: str, chains: int = 64, iterations: int = 1500) ->
 
     from models.fold_policy import FoldPolicy
     from pipelines.fold import petrik_states
-    from synth.replay.chain import fold_batch, path_policy
+    from synth.replay.chain import path_policy
 
     pb = Problem(cfg, [np.random.default_rng([int(cfg.seed), 1 << 21, s]) for s in range(chains)], None)
     e = pb.env
@@ -254,8 +257,7 @@ def imitation_start(cfg, kind: str, chains: int = 64, iterations: int = 1500) ->
         seen.append((x[moving], phi[moving]))
         return phi, done
 
-    fold_batch(pb.ChainProperties(*(pb.props[:, c] for c in range(4))), record, e.step_m, e.max_steps, e.contact_gap_m,
-               e.contact_min_arc_ratio, e.alpha, e.no_contact_reward, **pb.chain_kw)  # fmt: skip
+    pb.fold(pb.chains, record)
     x = torch.as_tensor(np.concatenate([a for a, _ in seen]), dtype=torch.float32)
     y = torch.as_tensor(np.concatenate([b for _, b in seen]), dtype=torch.float32)
     torch.manual_seed(int(cfg.seed))
@@ -332,7 +334,7 @@ def train_policy(cfg, revision: str = "unknown") -> dict:
     t0, g0, train = time.perf_counter(), es.generation, None
     while es.generation < t.generations:
         g = es.generation
-        if w.redraw or g == g0 or train is None:
+        if w.redraw or train is None:
             train = Problem(cfg, [np.random.default_rng([int(cfg.seed), g if w.redraw else 0, s]) for s in range(int(w.strips))], residuals)
         thetas = es.ask()
         r = train.rewards(thetas)

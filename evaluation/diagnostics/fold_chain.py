@@ -35,15 +35,11 @@ def strip_params(rows: list[dict]) -> list[dict]:
     from omegaconf import OmegaConf
 
     from synth.config import StripConfig
-    from synth.scenes.strip import plain, sample_trajectory
+    from synth.replay.fold import draw_strip
+    from synth.scenes.strip import plain
 
     cfg = plain(OmegaConf.structured(StripConfig))
-    out = []
-    for r in rows:
-        a = int(r["attempts"]) - 1
-        rng = np.random.default_rng(r["seed"] if a == 0 else [r["seed"], a])
-        out.append(sample_trajectory(cfg, r["episode"], rng).params)
-    return out
+    return [draw_strip(cfg, r["episode"], r["seed"], int(r["attempts"]) - 1).params for r in rows]
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -106,6 +106,12 @@ class Episode:
         return {k: v for k, v in asdict(self).items() if k not in ("midlines", "grip")}
 
 
+def draw_strip(strip_cfg, index: int, seed: int, attempt: int = 0) -> TrajectoryDraw:
+    """Episode (index, seed)'s strip, draw ``attempt`` (0: the first; a strip unstable at rest
+    is redrawn from ``default_rng([seed, attempt])``)."""
+    return sample_trajectory(strip_cfg, index, np.random.default_rng(seed if attempt == 0 else [seed, attempt]))
+
+
 def check_angle(phi) -> float:
     """phi as a float in [-pi, pi]; ValueError for anything else (NaN, out of range, not a number)."""
     try:
@@ -129,8 +135,7 @@ class FoldingEnv:
         self.cfg, self.env, self.index, self.seed = strip_cfg, env, int(index), int(seed)
         self.backgrounds = background_pictures(strip_cfg)[1] if render else None
         for attempt in range(int(strip_cfg.checks.max_attempts)):
-            rng = np.random.default_rng(seed if attempt == 0 else [seed, attempt])
-            self._build(sample_trajectory(strip_cfg, index, rng))
+            self._build(draw_strip(strip_cfg, index, seed, attempt))
             self.attempts = attempt + 1
             try:
                 for _ in range(env.settle_start_steps):
