@@ -63,8 +63,8 @@ def main() -> None:
     h = folded_map()
     m = h > 0
     print(f"map {h.shape[1]} x {h.shape[0]}, garment {m.mean():.0%} of it, one core")
-    for name, opts in (("thesis", {}), ("ours", {"clustering": "threshold", "rule": "steps", "pick": "farthest"})):
-        t, plan = timed(lambda opts=opts: plan_unfold(h, **opts), args.repeats)
+    for name in ("thesis", "ours"):
+        t, plan = timed(lambda name=name: plan_unfold(h, method=name), args.repeats)
         print(f"plan_unfold ({name}): {t * 1e3:.1f} ms (target 50), fold edge {plan.fold_edge}, pick {plan.pick_px}")
     tc, _ = timed(lambda: garment_contour(m), args.repeats)
     tw, cl = timed(lambda: cluster_heights(h, m), args.repeats)

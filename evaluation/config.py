@@ -87,7 +87,10 @@ def to_dataclass(cls: type, node, key: str):
                 raise ConfigError(f"{key}.{f.name} must have {len(args)} values, got {len(v)}: {v}")
             v = tuple(v)
         out[f.name] = v
-    return cls(**out)
+    try:
+        return cls(**out)
+    except ValueError as e:  # the dataclass's own checks (e.g. `ControllerConfig.__post_init__`)
+        raise ConfigError(f"{key}: {e}") from None
 
 
 def require(ok: bool, key: str, expected: str, got) -> None:

@@ -31,6 +31,47 @@ def scene(seed: int = 0, step: float = 0.004):
     return pts, cols.astype(np.uint8), truth, garment_truth
 
 
+def ridge_scene(seed: int = 0, step: float = 0.0025, height: float = 0.025):
+    """A 0.48 x 0.30 m sheet on the board with one ridge ``height`` m high and about 6 cm wide
+    (Gaussian, 2 cm scale) along x, rising over 3 cm from x = -0.08 m and running to the
+    sheet's rim at x = 0.24 m; points on a 2.5 mm grid as the replay's voxelised scan."""
+    rng = np.random.default_rng(seed)
+    fx, fy = np.meshgrid(np.arange(-1.0, 1.0, 0.02), np.arange(-1.0, 1.0, 0.02))
+    floor = np.c_[fx.ravel(), fy.ravel(), np.zeros(fx.size)]
+    bx, by = np.meshgrid(np.arange(-0.6, 0.6, step), np.arange(-0.2, 0.2, step))
+    board = np.c_[bx.ravel(), by.ravel(), np.full(bx.size, 0.9)]
+    inside = (np.abs(board[:, 0]) < 0.24) & (np.abs(board[:, 1]) < 0.15)
+    garment = board[inside].copy()
+    along = np.clip((garment[:, 0] + 0.08) / 0.03, 0, 1)
+    garment[:, 2] = 0.904 + height * along * np.exp(-((garment[:, 1] / 0.02) ** 2))
+    pts = np.vstack([floor, board[~inside], garment])
+    pts += rng.normal(0, 0.0003, pts.shape)
+    cols = np.vstack([np.full((len(floor), 3), 90), np.full(((~inside).sum(), 3), [200, 200, 205]),
+                      np.full((len(garment), 3), [40, 90, 180])])  # fmt: skip
+    return pts, cols.astype(np.uint8), len(pts) - len(garment)
+
+
+def test_the_segmentation_keeps_a_ridge_2_5_cm_above_the_board():
+    pts, cols, first = ridge_scene()
+    seg = plan_ironing(pts, cols).segmentation
+    assert seg.garment[first:].mean() > 0.99 and not seg.garment[:first].any()
+
+
+@pytest.mark.parametrize("band", [(0.4, 0.95), (0.0, 0.85)])
+def test_the_plan_follows_a_ridge_from_the_interior_to_the_rim(band):
+    # the mask order of the thesis: the closing cleans the garment's occupancy mask, not the
+    # wrinkle flags (whose strokes on this ridge are 1-3 px wide and would vanish under it)
+    pts, cols, _ = ridge_scene()
+    p = plan_ironing(pts, cols, band=band)
+    w = p.waypoints
+    assert len(w) >= 8
+    assert np.abs(w[:, 1]).max() < 0.05  # on the ridge
+    assert w[:, 0].min() < -0.02 and w[-1, 0] > 0.18  # from its interior part, ending at the rim
+    assert np.linalg.norm(np.diff(w[:, :2], axis=0), axis=1).max() < 0.05  # a connected path
+    if band == (0.0, 0.85):  # the crest is one blob: a single pass from the interior to the rim
+        assert w[0, 0] < w[-1, 0] - 0.2
+
+
 @pytest.mark.parametrize("with_colours", [True, False])
 def test_plan_finds_the_garment_the_wrinkle_and_a_path_along_it(with_colours):
     pts, cols, truth, garment = scene()

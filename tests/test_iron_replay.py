@@ -139,11 +139,11 @@ def test_jsi_calibration_and_table_from_rows():
     assert cal["wild_band"] == [0.2, 0.8] and cal["rsd_threshold"] == 0.03 and cal["trials"] == 3
     assert cal["wild_pct_band"] == [0.2, 0.8]
     tab = imet.table_7_5([row("perception", 0, 1, (0.2, 0.8)), row("perception", 1, 2, (0.0, 0.5))], cal)
-    assert tab["thesis thresholds"]["wild_exact"]["all"] == 40.0
+    assert tab["thesis band, RSD ours"]["wild_exact"]["all"] == 40.0
     assert tab["calibrated thresholds"]["wild_exact"] == {"all": 50.0, "one wrinkle": 90.0, "two wrinkles": 10.0}
     assert tab["calibrated thresholds"]["rsd_min"]["all"] == 80.0 and tab["trials"] == 2
-    assert tab["thesis thresholds"]["wild_exact_pct"]["all"] == 45.0 and tab["calibrated thresholds"]["wild_exact_pct"]["all"] == 50.0
-    assert "| thesis thresholds | all | 40.0 | 50.0 | 30.0 | 45.0 |" in irep.table_7_5(tab, cal).markdown()
+    assert tab["thesis band, RSD ours"]["wild_exact_pct"]["all"] == 45.0 and tab["calibrated thresholds"]["wild_exact_pct"]["all"] == 50.0
+    assert "| thesis band, RSD ours | all | 40.0 | 50.0 | 30.0 | 45.0 |" in irep.table_7_5(tab, cal).markdown()
     with pytest.raises(ValueError, match="no calibration trial"):
         imet.calibrate([{**row("calibration", 0, 1, (0.2, 0.8)), "error": "PhysicsFailure: x"}])
     kinds = [s.kind for s in itr.specs(4, 2, 3, 0)]

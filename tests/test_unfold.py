@@ -41,26 +41,69 @@ def test_fold_edge_pick_and_place_on_a_folded_rectangle(rule):
     assert p.clusters.medians[p.clusters.highest] == pytest.approx(2 * LAYER, abs=1e-4)
 
 
-def test_min_region_share_treats_a_small_highest_region_as_a_crumple():
-    h = folded_map()
-    base = plan_unfold(h, rule="steps")
-    share = base.stages["highest_region_share"]
-    assert 0.05 < share < 0.9  # the flap, a part of the garment
-    same = plan_unfold(h, rule="steps", min_region_share=share / 2)
-    assert not same.unfolded and same.pick_px == base.pick_px and same.place_px == base.place_px
-    stop = plan_unfold(h, rule="steps", min_region_share=min(2 * share, 0.99))
-    assert stop.unfolded and stop.pick_px is None and "a crumple, treated as unfolded" in stop.reason
-    assert stop.stages["highest_region_share"] == pytest.approx(share)
-    assert stop.stages["garment_area_m2"] == pytest.approx(base.stages["garment_area_m2"])
-    for bad in (-0.1, 1.0):
-        with pytest.raises(ValueError, match=r"min_region_share must be None or in \[0, 1\)"):
-            plan_unfold(h, min_region_share=bad)
+@pytest.mark.parametrize("method", ["thesis", "ours"])
+def test_the_public_method_switch_on_a_folded_rectangle(method):
+    p = plan_unfold(folded_map(noise=0.0002), method=method)
+    (r0, c0), (r1, c1) = p.fold_edge
+    assert abs(c0 - 89.5) <= 1.5 and abs(c1 - 89.5) <= 1.5, p.fold_edge
+    assert 60 <= p.pick_px[1] < 90 and 20 <= p.pick_px[0] < 80  # on the flap
+    if method == "ours":
+        assert p.rule == "crease" and len(p.bumpiness) == 0 and p.candidates is None
+        assert p.pick_px[1] <= 66  # the flap's far side (3 px inside it)
+        assert abs(p.place_px[1] - (2 * 89.5 - p.pick_px[1])) < 1.5
+    with pytest.raises(ValueError, match="method must be one of"):
+        plan_unfold(folded_map(), method="oracle")
+
+
+def test_the_crease_rule_meets_the_fold_criterion_on_generated_folds():
+    """Ours >= 90% on synthetic folds of four garment outlines (`evaluation.unfold.folded_maps`:
+    pick on the flap, place within 5 cm of the pick's mirror about the true fold line); the
+    thesis's rule is measured on the same maps (`python -m evaluation.diagnostics.unfold_rule`)."""
+    from evaluation.unfold.folded_maps import SHAPES, judge
+    from evaluation.unfold.folded_maps import folded_map as draw
+
+    rng = np.random.default_rng(7)
+    hits = {"thesis": [], "ours": []}
+    for i in range(48):
+        fm = draw(rng, SHAPES[i % len(SHAPES)])
+        for m in hits:
+            p = plan_unfold(fm.height, fm.mask, fm.resolution, method=m)
+            hits[m].append(judge(fm, p.pick_px, p.place_px))
+    assert np.mean(hits["ours"]) >= 0.9, np.mean(hits["ours"])
+    assert np.mean(hits["thesis"]) < np.mean(hits["ours"])
+
+
+def test_the_generated_fold_and_its_judge():
+    from evaluation.unfold.folded_maps import folded_map as draw
+    from evaluation.unfold.folded_maps import judge
+
+    fm = draw(np.random.default_rng(0), "towel")
+    assert 0.12 <= fm.flap_share <= 0.42 + 0.01
+    assert (fm.layers[fm.flap] >= 1).all() and (fm.layers == 2).any() and not fm.flap[~fm.mask].any()
+    two = np.median(fm.height[fm.layers == 2]) - np.median(fm.height[fm.layers == 1])
+    assert two == pytest.approx(fm.layer, abs=0.0015)
+    r, c = np.argwhere(fm.flap)[len(np.argwhere(fm.flap)) // 2]
+    src = fm.mirror(np.array([r, c], float))
+    assert judge(fm, (r, c), src) and not judge(fm, (r, c), src + 12) and not judge(fm, None, src)
+    off = np.argwhere(fm.mask & ~fm.flap)[0]
+    assert not judge(fm, off, fm.mirror(off.astype(float)))
+    with pytest.raises(ValueError, match="shape must be one of"):
+        draw(np.random.default_rng(0), "sock")
+
+
+def test_the_thesis_method_acts_on_a_flat_garment_and_ours_stops():
+    h = np.zeros((100, 100), np.float32)
+    h[20:80, 30:70] = LAYER
+    h += np.where(h > 0, np.random.default_rng(0).normal(0, 0.0002, h.shape), 0).astype(np.float32)
+    assert not plan_unfold(h, method="thesis").unfolded  # no "already unfolded" test in the thesis
+    p = plan_unfold(h, method="ours")
+    assert p.unfolded and p.pick_px is None and "no layer step" in p.reason
 
 
 def test_flat_garment_is_already_unfolded():
     h = np.zeros((100, 100), np.float32)
     h[20:80, 30:70] = LAYER
-    p = plan_unfold(h)
+    p = plan_unfold(h, stop_flat=True)
     assert p.unfolded and p.pick_px is None and p.fold_edge is None
     assert "no layer step" in p.reason
 
@@ -186,9 +229,10 @@ def test_3d_segmentation_and_plan_from_a_cloud():
     # x = (col - 80) * 0.005: the fold line is x = 0.05 m, the flap (cols 60-90) x = -0.1..0.05, its mirror 0.05..0.2.
     # On this noisy cloud the watershed splits the layers into many regions and the thesis's rule
     # may choose another edge; ours finds the fold line and picks the flap's free side.
-    ours = plan_unfold_cloud(pts, clustering="threshold", rule="steps", pick="farthest")
+    ours = plan_unfold_cloud(pts, method="ours")
     pick, place = ours.pick_place_points()
-    assert -0.105 < pick[0] < -0.09 and 0.19 < place[0] < 0.205, (pick, place)  # the flap's free side
+    # the flap's free side, 3 px inside it
+    assert -0.105 < pick[0] < -0.075 and 0.175 < place[0] < 0.205 and abs(pick[0] + place[0] - 0.1) < 0.006, (pick, place)
     with pytest.raises(ValueError, match="no garment"):
         plan_unfold_cloud(table_cloud(garment=False))
     bad = pts.copy()

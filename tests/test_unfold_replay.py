@@ -7,7 +7,7 @@ import pytest
 
 from evaluation.harness import pool_map
 from evaluation.unfold.metrics import stage_table
-from evaluation.unfold.trials import TrialSpec, run_one, trial_specs
+from evaluation.unfold.trials import TrialSpec, fold_counts, run_one, trial_specs
 from synth.replay.garments import CATEGORIES, _simple, draw_garment
 from synth.replay.unfold import SceneConfig, UnfoldWorld
 
@@ -62,38 +62,139 @@ def test_fold_hides_area_and_layer_map_counts_the_flap_twice():
 
 def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them():
     spec = TrialSpec("skirt", 0, "colour", "ours", 0, 1)
-    rows = list(pool_map(run_one, [(spec, SceneConfig(), False)] * 2, 2))
+    rows = list(pool_map(run_one, [(spec, SceneConfig(), False, "trapezoidal", 3)] * 2, 2))
     a, b = (dict(r) for r in rows)
     for r in (a, b):
         r.pop("seconds")
     assert a == b
     assert a["success"]["segmentation"] and a["coverage_folded"] < a["coverage_flat"]
-    assert len(a["observations"]) in (a["actions"], a["actions"] + 1)  # one per plan; none after the last action's success
+    assert len(a["observations"]) in (a["actions"], a["actions"] + 1)  # one per plan
     assert a["observations"][0]["garment_area_m2"] > 0.05 and 0 < a["observations"][0]["highest_region_share"] < 1
+    assert a["stop"] in ("plan: unfolded", "plan: no fold edge", "refused", "action limit", "physics failure")
+    assert a["place_error_m"] is not None and a["success"]["pick_place"] == (a["pick_on_flap"] and a["place_error_m"] <= 0.05)
     tab = stage_table([a], ["skirt"])
-    assert set(tab) == {"trials", "physics failures (excluded)", "segmentation", "clustering", "pick_place", "unfolded"}
-    assert tab["segmentation"] == [100.0, 100.0] and tab["physics failures (excluded)"] == [0, 0]
-    assert tab["trials"] == [1, 1]
-    specs = trial_specs(["skirt", "polo"], 5, ["colour", "3d"], ["thesis", "ours"], 0)
+    assert tab["columns"] == ["skirt", "all"]
+    assert tab["segmentation"] == [100.0, 100.0] and tab["setup physics failures (excluded)"] == [0, 0]
+    assert tab["trials"] == [1, 1] and tab["coverage_gain_first"][0] == pytest.approx(a["coverage_gain_first"], abs=1e-3)
+
+
+def test_the_trial_mix_is_the_thesis_s():
+    folds = fold_counts(5, 20)
+    assert folds[:5] == [1, 1, 1, 2, 2]  # table 7.3: 3 single and 2 double folds
+    assert folds.count(1) == 10 and folds.count(2) == 10  # table 7.4: 10 and 10
+    assert fold_counts(5, 0) == [1, 1, 1, 2, 2] and fold_counts(10, 4)[:4] == [1, 1, 1, 2]
+    specs = trial_specs(["skirt", "polo"], range(5), ["colour", "3d"], ["thesis", "ours"], 0, folds)
     assert len(specs) == 2 * 5 * 2 * 2 and [s.folds for s in specs[::8]] == [1, 1, 1, 2, 2]
     assert [s.category for s in specs[:8:4]] == ["skirt", "polo"]  # index-major: balanced when stopped early
+
+
+def test_table_7_4_pools_the_thesis_categories_and_shows_the_hoodie_apart():
+    def row(cat, pp, setup_fail=False, action_fail=False):
+        return {"spec": {"category": cat}, "success": {"segmentation": True, "clustering": True, "pick_place": pp},
+                "unfolded": pp and not action_fail, "coverage_gain_first": 0.5 if pp else 0.0,
+                "error_phase": "setup" if setup_fail else ("action" if action_fail else "")}  # fmt: skip
+
+    rows = [row("skirt", True), row("skirt", False), row("hoodie", True), row("hoodie", True, setup_fail=True),
+            row("pants", True, action_fail=True)]  # fmt: skip
+    tab = stage_table(rows, ["skirt", "pants", "hoodie"], ("skirt", "jacket", "pants", "polo", "robe"))
+    assert tab["columns"] == ["skirt", "pants", "all", "hoodie"]
+    assert tab["trials"] == [2, 1, 3, 1]  # the setup failure is excluded, the action failure counted
+    assert tab["pick_place"] == [50.0, 100.0, pytest.approx(66.7), 100.0]
+    assert tab["unfolded"] == [50.0, 0.0, pytest.approx(33.3), 100.0]
+    assert tab["setup physics failures (excluded)"] == [0, 0, 0, 1] and tab["action physics failures (counted)"] == [0, 1, 1, 0]
+
+
+def test_a_trial_stops_only_on_the_plan_s_decision_never_on_the_true_coverage(monkeypatch):
+    """A fake world that is fully unfolded after the first action, and a plan that never says
+    so: the trial must act until the action limit (the simulator's coverage never decides)."""
+    import evaluation.unfold.trials as trials
+
+    class World:
+        def __init__(self, *a):
+            self.cov = 0.5
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            return False
+
+        def settle(self, *a):
+            pass
+
+        def coverage(self):
+            return self.cov
+
+        def fold(self, *a):
+            self.cov = 0.5
+            return {"normal_deg": 0.0, "line_offset_m": 0.0, "flap_nodes": np.arange(3)}
+
+    class Plan:
+        unfolded, reason, stages = False, "", {}
+
+    def act(res, world, plan, wfi, scene, path):
+        world.cov = 1.0  # unfolded by the first action
+        res.actions += 1
+        res.coverage_after.append(world.cov)
+        return True
+
+    monkeypatch.setattr(trials, "UnfoldWorld", World)
+    monkeypatch.setattr(trials, "observe", lambda *a: (Plan(), np.eye(4), {}))
+    monkeypatch.setattr(trials, "_judge_first", lambda *a: None)
+    monkeypatch.setattr(trials, "judge_pick_place", lambda *a: None)
+    monkeypatch.setattr(trials, "_act", act)
+    monkeypatch.setattr(trials, "draw_garment", lambda *a, **k: None)
+    res, _, _ = trials.run_trial(TrialSpec("skirt", 0, "3d", "ours"), max_actions=3)
+    assert res.actions == 3 and res.stop == "action limit" and res.unfolded
+    Plan.unfolded, Plan.reason = True, "no layer step: ..."
+    res, _, _ = trials.run_trial(TrialSpec("skirt", 0, "3d", "ours"), max_actions=3)
+    assert res.actions == 0 and res.stop == "plan: unfolded"
+
+
+def test_pick_and_place_is_judged_on_the_plan_s_output_against_the_scripted_fold():
+    """Thesis 7.2.3 on a hand-made fold: the fold line x = 0.1 m (normal +x), flap nodes 0-1;
+    a pick on the flap whose place is the pick's mirror passes; 6 cm off, or off the flap, fails."""
+    from evaluation.unfold.trials import TrialResult, judge_pick_place, mirror_about
+
+    line = {"normal_deg": 0.0, "line_offset_m": 0.1, "flap_nodes": np.array([0, 1])}
+    assert mirror_about(np.array([0.05, 0.2, 0.0]), line) == pytest.approx([0.15, 0.2])
+
+    class World:
+        def grasp_top(self, p):
+            return np.array([0, 1]) if p[0] < 0.1 else np.array([2, 3])
+
+    class Plan:
+        def __init__(self, pick, place):
+            self.pick_px, self._pp = (0, 0), (np.asarray(pick, float), np.asarray(place, float))
+
+        def pick_place_points(self):
+            return self._pp
+
+    def judge(pick, place):
+        res = TrialResult(TrialSpec("skirt", 0, "3d", "ours"))
+        judge_pick_place(res, World(), Plan(pick, place), np.eye(4), line)
+        return res.pick_on_flap, round(res.place_error_m, 6)
+
+    assert judge([0.05, 0.2, 0.01], [0.15, 0.2, 0.0]) == (True, 0.0)
+    assert judge([0.05, 0.2, 0.01], [0.15, 0.26, 0.0]) == (True, 0.06)
+    assert judge([0.12, 0.2, 0.01], [0.08, 0.2, 0.0]) == (False, 0.0)
 
 
 def test_coverage_table_means_over_the_valid_trials():
     from evaluation.unfold.metrics import coverage_table
     from evaluation.unfold.report import coverage_table as coverage_md
 
-    def row(method, folded, after, reason="", error=""):
+    def row(method, folded, after, stop, phase=""):
         return {"spec": {"method": method, "variant": "3d"}, "coverage_flat": 2.0, "coverage_folded": folded,
-                "coverage_after": after, "actions": len(after), "plan_reason": reason, "error": error}  # fmt: skip
+                "coverage_after": after, "actions": len(after), "stop": stop, "error_phase": phase}  # fmt: skip
 
-    rows = [row("ours", 1.2, [1.6, 1.4]), row("ours", 1.0, [], "place point [1.2, 0.0] m is off the table: action refused"),
-            row("ours", 1.0, [1.8], "no layer step: ..."), row("ours", 0.2, [], error="PhysicsFailure: explosion")]  # fmt: skip
+    rows = [row("ours", 1.2, [1.6, 1.4], "action limit"), row("ours", 1.0, [], "refused"),
+            row("ours", 1.0, [1.8], "plan: unfolded"), row("ours", 0.2, [], "physics failure", "setup")]  # fmt: skip
     (t,) = coverage_table(rows, ["ours", "thesis"], ["3d", "colour"])
     assert t["trials"] == 3 and t["folded"] == pytest.approx((0.6 + 0.5 + 0.5) / 3)
     assert t["after_first"] == pytest.approx((0.8 + 0.9) / 2) and t["end"] == pytest.approx((0.7 + 0.5 + 0.9) / 3)
-    assert (t["actions"], t["plan_unfolded"], t["off_table"], t["other_errors"]) == (1.0, 1, 1, 0)
-    assert "| ours | 3d | 3 | 0.53 | 0.85 | 0.70 | 1.0 | 1 | 1 | 0 |" in coverage_md([t]).markdown()
+    assert t["actions"] == 1.0 and t["stops"]["plan: unfolded"] == 1 and t["stops"]["refused"] == 1 and t["stops"]["action limit"] == 1
+    assert "| ours | 3d | 3 | 0.53 | 0.85 | 0.70 | 1.0 | 1 | 0 | 1 | 1 | 0 | 0 |" in coverage_md([t]).markdown()
 
 
 def _evaluate(tmp_path, *overrides):
@@ -132,6 +233,6 @@ def test_stage_table_shows_the_thesis_values_of_the_categories_run():
     from evaluation.unfold.metrics import THESIS_TABLE_7_3
     from evaluation.unfold.report import stage_table as render
 
-    ours = {"segmentation": [100.0, 50.0, 75.0]}
-    t = render("t", ours, THESIS_TABLE_7_3["colour"], ["pants", "hoodie"])
+    ours = {"columns": ["pants", "hoodie", "all"], "segmentation": [100.0, 50.0, 75.0]}
+    t = render("t", ours, THESIS_TABLE_7_3["colour"])
     assert t.rows == [["segmentation", 100.0, 50.0, 75.0], ["segmentation, thesis (real robot)", 80, 20, 83.3]]

@@ -71,7 +71,8 @@ def rerun(folder: Path, key: str) -> tuple[dict, dict]:
         rows = load_rows(folder / TRIALS, row_key)
         if key not in rows:
             raise ValueError(f"{folder / TRIALS} has no trial {key!r}; keys look like {next(iter(rows), '?')!r}")
-        args = (TrialSpec(**rows[key]["spec"]), scene, False)
+        u = cfg.unfold
+        args = (TrialSpec(**rows[key]["spec"]), scene, False, u.get("path", "trapezoidal"), u.get("max_actions", 3))
     elif run["task"] == "iron":
         from evaluation.iron.config import check
         from evaluation.iron.metrics import calibrate

@@ -4,7 +4,7 @@ stopping before action k leaves the coverage where action k - 1 left it, so ever
 reads what the robot saw (`TrialResult.observations`) can be scored exactly on the trials of
 a method that logged them. Trials with a physics failure are left out (as in the tables).
 
-    python -m evaluation.diagnostics.unfold_stopping [reports/unfold/trials.jsonl] [--method ours_stop]
+    python -m evaluation.diagnostics.unfold_stopping [reports/unfold/trials.jsonl] [--method ours]
 
 Rules: the method as run; at most one action; stop before a later action once the observed
 garment area exceeds ``r`` times the first observation's (the garment already spread out);
@@ -50,7 +50,7 @@ def score(rows: list[dict], rule: str, value: float) -> dict:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("trials", nargs="?", default="reports/unfold/trials.jsonl")
-    ap.add_argument("--method", default="ours_stop")
+    ap.add_argument("--method", default="ours")
     a = ap.parse_args(argv)
     rows = [json.loads(line) for line in Path(a.trials).read_text().splitlines() if line.strip()]
     rows = [r for r in rows if r["spec"]["method"] == a.method and not r["error"].startswith("PhysicsFailure")]

@@ -48,7 +48,7 @@ class IronConfig:
     (table 7.6 / figure 7.10) run once per plan band of ``ironing_bands``, ``max_iterations``
     ironing passes per trial; ``workers`` processes; ``scene`` the simulated world
     (`synth.replay.iron.IroningSceneConfig`), ``controller`` the eq. 5.6 force controller
-    (`pipelines.iron.ControllerConfig`; thesis: -20 N, K_f 0.005 m/N)."""
+    (`pipelines.iron.ControllerConfig`; thesis: -20 N, K_f 0.005 (m/s)/N per period in eq. 5.6's velocity form)."""
 
     perception_trials: int = 10
     calibration_trials: int = 10

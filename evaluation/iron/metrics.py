@@ -54,7 +54,7 @@ def table_7_5(rows: list[dict], cal: dict) -> dict:
         return [x for x, r in zip(rs, ok) if r["spec"]["wrinkles"] == w]
 
     tab = {}
-    for label, rs in (("thesis thresholds", thesis_rows), ("calibrated thresholds", cal_rows)):
+    for label, rs in (("thesis band, RSD ours", thesis_rows), ("calibrated thresholds", cal_rows)):
         tab[label] = {k: {"all": mean(rs, k), "one wrinkle": mean(by_w(1, rs), k), "two wrinkles": mean(by_w(2, rs), k)}
                       for k in keys}  # fmt: skip
     timed = ("wild_exact", "wild_voxel", "rsd_min", "plan_ironing")
@@ -62,6 +62,8 @@ def table_7_5(rows: list[dict], cal: dict) -> dict:
     tab["garment_points_median"] = float(np.median([r["garment_points"] for r in ok]))
     tab["points_median"] = float(np.median([r["points"] for r in ok]))
     tab["segmentation_iou_min"] = float(min(r["segmentation_iou"] for r in ok))
+    agree = [r["exact_vs_voxel_jsi"] for r in ok if "exact_vs_voxel_jsi" in r]
+    tab["exact_vs_voxel_jsi_median"] = float(np.median(agree)) if agree else None
     tab["trials"] = len(ok)
     tab["physics_failures"] = len(rows) - len(ok)
     return tab
@@ -82,3 +84,35 @@ def compute(rows: list[dict], bands: list[str]) -> dict:
     metrics["table_7_6"] = {b: sel for b, sel in by_band.items() if sel}
     metrics["flat"] = kinds["flat"]
     return metrics
+
+
+#: a trial is flattened once the ground-truth wrinkle share is under this share of the garment
+FLAT_SHARE = 0.05
+
+
+def summary(metrics: dict) -> dict:
+    """The headline numbers: table 7.5's mean JSI (%) per descriptor under the thesis band and
+    the calibrated thresholds; per plan band of table 7.6, the share of trials whose first scan
+    gave a path and of those flattened (ground-truth wrinkle share < `FLAT_SHARE`) within two
+    ironing passes, and of those ending on zero wrinkleness (the thesis's criterion)."""
+    out: dict = {}
+    tab = metrics.get("table_7_5")
+    if tab:
+        labels = ("thesis band, RSD ours", "calibrated thresholds")
+        out["table_7_5"] = {label: {k: v["all"] for k, v in tab[label].items()} for label in labels}
+    t76 = {}
+    for band, rows in metrics.get("table_7_6", {}).items():
+        ok = [r for r in rows if r.get("iterations")]
+
+        def pct(flags: list[bool]) -> float | None:
+            return round(100.0 * float(np.mean(flags)), 1) if flags else None
+
+        t76[band] = {
+            "trials": len(rows),
+            "path_found_first_scan_pct": pct([r["iterations"][0]["waypoints"] > 0 for r in ok]),
+            "flattened_within_2_pct": pct([any(i["truth_share"] < FLAT_SHARE for i in r["iterations"][:3]) for r in ok]),
+            "zero_wrinkleness_pct": pct([r.get("stop") == "zero wrinkleness" for r in ok]),
+            "physics_failures": sum(1 for r in rows if r.get("stop") == "physics failure"),
+        }
+    out["table_7_6"] = t76
+    return out

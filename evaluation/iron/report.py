@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 from evaluation import report
 from evaluation.harness import TRIALS, load_rows
 from evaluation.iron.config import RSD_THRESHOLD
-from evaluation.iron.metrics import THESIS_TABLE_7_5, THESIS_TABLE_7_6, compute
+from evaluation.iron.metrics import THESIS_TABLE_7_5, THESIS_TABLE_7_6, compute, summary
 from evaluation.tables import Table
 from pipelines.iron.path import BAND
 
@@ -20,7 +20,7 @@ LABEL = "simulated replay of the thesis's ironing experiments (PyBullet cloth an
 def table_7_5(tab: dict, cal: dict) -> Table:
     t = Table(["thresholds", "wrinkles", "WiLD exact JSI %", "WiLD voxel JSI %", "RSD JSI %", "WiLD exact, percentile-normalised JSI %"],
               title="Table 7.5")  # fmt: skip
-    for label in ("thesis thresholds", "calibrated thresholds"):
+    for label in ("thesis band, RSD ours", "calibrated thresholds"):
         for w in ("one wrinkle", "two wrinkles", "all"):
             r = tab[label]
             pct = r["wild_exact_pct"][w] if "wild_exact_pct" in r else None
@@ -33,9 +33,10 @@ def table_7_5(tab: dict, cal: dict) -> Table:
               f"WiLD exact {s['wild_exact']:.2f} s, WiLD voxel {s['wild_voxel']:.2f} s, RSD {s['rsd_min']:.2f} s, the whole "
               f"`plan_ironing` {s['plan_ironing']:.2f} s (thesis, millions of points in C++: WiLD {th['seconds']['wild']} s, RSD "
               f"{th['seconds']['rsd']} s). Calibrated on {cal['trials']} other trials: WiLD band {tuple(cal['wild_band'])}, WiLD voxel "
-              f"band {tuple(cal['wild_voxel_band'])}, RSD r_min < {cal['rsd_threshold']} m{pct} (thesis band {BAND}; RSD default "
-              f"{RSD_THRESHOLD} m). {tab['trials']} trials, {tab['physics_failures']} physics failures; garment segmentation IoU >= "
-              f"{tab['segmentation_iou_min']:.3f}.")  # fmt: skip
+              f"band {tuple(cal['wild_voxel_band'])}, RSD r_min < {cal['rsd_threshold']} m{pct}. Row \"thesis band, RSD ours\": "
+              f"WiLD with the thesis's band {BAND}; RSD with r_min < {RSD_THRESHOLD} m, our choice (half the plane radius): the "
+              f"thesis gives no RSD threshold. {tab['trials']} trials, {tab['physics_failures']} physics failures; garment "
+              f"segmentation IoU >= {tab['segmentation_iou_min']:.3f}.")  # fmt: skip
     return t
 
 
@@ -103,8 +104,8 @@ def headline(metrics: dict) -> list[dict]:
     tab = metrics.get("table_7_5")
     if tab:
         for name, key in (("WiLD", "wild_exact"), ("RSD", "rsd_min")):
-            ours, thesis = tab["thesis thresholds"][key]["all"], THESIS_TABLE_7_5["jsi_pct"]["wild" if key == "wild_exact" else "rsd"]
-            out.append({"what": f"table 7.5 {name} JSI %, thesis thresholds", "thesis": thesis, "ours": ours,
+            ours, thesis = tab["thesis band, RSD ours"][key]["all"], THESIS_TABLE_7_5["jsi_pct"]["wild" if key == "wild_exact" else "rsd"]
+            out.append({"what": f"table 7.5 {name} JSI %, thesis band (RSD: our r_min < {RSD_THRESHOLD} m)", "thesis": thesis, "ours": ours,
                         "verdict": "reproduced (within 10 points)" if abs(ours - thesis) <= 10 else "not reproduced"})  # fmt: skip
     for band, rows in metrics.get("table_7_6", {}).items():
         flat = sum(1 for r in rows if r.get("stop") == "zero wrinkleness")
@@ -119,7 +120,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
     cfg = OmegaConf.create(run["config"])
     metrics = compute(rows, list(cfg.iron.ironing_bands))
     metrics["label"] = cfg.label or LABEL
-    metrics["summary"] = headline(metrics)
+    metrics["summary"] = {**summary(metrics), "headline": headline(metrics)}
     tabs, sections = [], [report.setup_section(run)]
     if "table_7_5" in metrics:
         tabs.append(table_7_5(metrics["table_7_5"], metrics["calibration"]))
@@ -143,4 +144,4 @@ def rebuild(folder: Path, run: dict) -> dict:
     c = cfg.iron
     done = load_rows(folder / TRIALS, row_key)
     todo = specs(c.perception_trials, c.calibration_trials, c.ironing_trials, cfg.seed, list(c.ironing_bands))
-    return {"headline": build(folder, [done[s.key] for s in todo if s.key in done], run)["summary"]}
+    return {"headline": build(folder, [done[s.key] for s in todo if s.key in done], run)["summary"]["headline"]}

@@ -120,13 +120,15 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
     truth = scan.wrinkle
     values["wild_exact_pct"] = values["wild_exact"]  # the same values, percentile-normalised (an option)
     scores = masks_jsi(g, truth, values, BAND, RSD_THRESHOLD)
+    # how far the voxel approximation's thesis-band mask is from the exact one's on this scan
+    exact_vs_voxel = jsi(wrinkle_mask(values["wild_exact"], BAND), wrinkle_mask(values["wild_voxel"], BAND))
     grid = {name: {grid_key(b): masks_jsi(g, truth, {name: values[name]}, b, 0.0)[name] for b in BAND_GRID}
             for name in WILD_NAMES}  # fmt: skip
     grid["rsd_min"] = {threshold_key(t): masks_jsi(g, truth, {"rsd_min": values["rsd_min"]}, BAND, t)["rsd_min"] for t in RSD_GRID}
     return {"spec": asdict(spec), "points": int(len(scan.points)), "garment_points": int(g.sum()),
             "segmentation_iou": jsi(g, scan.garment), "truth_points": int(truth.sum()), "wrinkle_height_m": height,
-            "jsi": scores, "grid": grid, "seconds": {**seconds, "plan_ironing": t_plan}, "plan_wrinkleness": plan.wrinkleness,
-            "error": ""}  # fmt: skip
+            "jsi": scores, "exact_vs_voxel_jsi": exact_vs_voxel, "grid": grid, "seconds": {**seconds, "plan_ironing": t_plan},
+            "plan_wrinkleness": plan.wrinkleness, "error": ""}  # fmt: skip
 
 
 def _stop_reason(row: dict, waypoints: int, wrinkleness: float) -> str:

@@ -5,27 +5,32 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 from evaluation.config import EvaluateConfig, check_base, require, to_dataclass
+from pipelines.unfold import METHODS as PLAN_METHODS
 from synth.replay.garments import CATEGORIES
 from synth.replay.unfold import SceneConfig
 
 VARIANTS = ("colour", "3d")
-#: The thesis's planner and ours (both on the same trials): clustering and fold-edge rule.
-METHODS = {
-    "thesis": {"clustering": "watershed", "rule": "bumpiness", "pick": "extend"},
-    "ours": {"clustering": "threshold", "rule": "steps", "pick": "farthest", "start": "centre"},
-    # ours with a stopping rule (an option, compared on the same trials): a highest region under
-    # 5% of the garment is a crumple, not a fold (the share chosen before running it)
-    "ours_stop": {"clustering": "threshold", "rule": "steps", "pick": "farthest", "start": "centre", "min_region_share": 0.05},
-}
+#: The methods compared on the same trials: `pipelines.unfold.METHODS` by name.
+METHODS = tuple(PLAN_METHODS)
+#: The robot's manipulation paths (`synth.replay.unfold.UnfoldWorld.unfold_action`); the
+#: thesis unfolded with rectangular or trapezoidal ones (4.6).
+PATHS = ("trapezoidal", "rectangular", "circular")
 IOU_MIN = 0.9  # segmentation succeeds at this mask IoU with the true silhouette
 MAX_ACTIONS = 3  # actions per trial
+PLACE_TOLERANCE = 0.05  # m: pick & place succeeds with the place this close to where the picked point belongs
+#: Categories of the thesis's table 7.4 (its "all" column); others get columns of their own.
+TABLE_7_4_CATEGORIES = ("skirt", "jacket", "pants", "polo", "robe")
 
 
 @dataclass
 class UnfoldConfig:
-    """``trials_7_3`` trials per category for table 7.3 (both variants), ``trials_7_4`` per
-    category for table 7.4 (3D variant; its first trials are 7.3's), each with every method;
-    ``workers`` processes; ``overlays`` draws figure 7.8 (12 more short simulations);
+    """``trials_7_3`` trials per category for table 7.3 (both variants; 3 single and 2 double
+    folds in every 5, as the thesis), ``trials_7_4`` per category for table 7.4 (3D variant; its
+    first trials are 7.3's, the rest make half of them single and half double folds, as the
+    thesis), each with every method of ``methods`` (`pipelines.unfold.METHODS`); ``path`` the
+    robot's manipulation path (`PATHS`; the thesis's unfolding used trapezoidal or rectangular
+    ones); ``max_actions`` per trial; ``workers`` processes; ``overlays`` draws figure 7.8 (12
+    more short simulations);
     ``run_missing`` false reports only the trials already in ``trials.jsonl``; ``scene`` the
     simulated world (`synth.replay.unfold.SceneConfig`)."""
 
@@ -34,6 +39,8 @@ class UnfoldConfig:
     trials_7_4: int = 20
     variants: list[str] = field(default_factory=lambda: list(VARIANTS))
     methods: list[str] = field(default_factory=lambda: ["thesis", "ours"])
+    path: str = "trapezoidal"
+    max_actions: int = MAX_ACTIONS
     workers: int = 2
     overlays: bool = True
     run_missing: bool = True
@@ -58,6 +65,8 @@ def check(cfg) -> SceneConfig:
         require(m in METHODS, "unfold.methods", f"among {tuple(METHODS)}", m)
     for k in ("trials_7_3", "trials_7_4"):
         require(u[k] >= 0, f"unfold.{k}", ">= 0", u[k])
+    require(u.path in PATHS, "unfold.path", f"one of {PATHS}", u.path)
+    require(u.max_actions >= 1, "unfold.max_actions", ">= 1", u.max_actions)
     require(u.workers >= 1, "unfold.workers", ">= 1", u.workers)
     require(len(u.categories) > 0, "unfold.categories", "non-empty", list(u.categories))
     require(len(u.methods) > 0, "unfold.methods", "non-empty", list(u.methods))
@@ -67,6 +76,7 @@ def check(cfg) -> SceneConfig:
     return scene
 
 
-def row_config(scene: SceneConfig) -> dict:
-    """What decides an unfolding row besides its spec: the scene (and the code's revision)."""
-    return {"scene": asdict(scene)}
+def row_config(scene: SceneConfig, path: str = "trapezoidal", max_actions: int = MAX_ACTIONS) -> dict:
+    """What decides an unfolding row besides its spec: the scene, the manipulation path, the
+    action limit (and the code's revision)."""
+    return {"scene": asdict(scene), "path": path, "max_actions": int(max_actions)}

@@ -17,29 +17,34 @@ from evaluation.unfold.metrics import CRITERIA, THESIS_TABLE_7_3, THESIS_TABLE_7
 LABEL = "simulated replay of the thesis's unfolding experiments (PyBullet cloth, not the thesis's robots)"
 
 
-def stage_table(title: str, ours: dict, thesis: dict | None, categories) -> Table:
-    """Our stage rows, each followed by the thesis's (in italics) where it has one: its values
-    for ``categories`` and its "all" (over all of its categories)."""
+def stage_table(title: str, ours: dict, thesis: dict | None) -> Table:
+    """Our stage rows over ``ours["columns"]``, each followed by the thesis's (in italics) where
+    it has one: its values for those categories and its "all" (over all of its categories)."""
     from synth.replay.garments import CATEGORIES
 
-    t = Table(["stage", *categories, "all"], title=title)
+    cols = ours["columns"]
+    t = Table(["stage", *cols], title=title)
     for st, vals in ours.items():
+        if st == "columns":
+            continue
         t.add([st, *vals])
         if thesis and st in thesis:
-            theirs = [thesis[st][CATEGORIES.index(c)] for c in categories] + [thesis[st][-1]]
+            theirs = [thesis[st][-1] if c == "all" else thesis[st][CATEGORIES.index(c)] for c in cols]
             t.add([f"{st}, thesis (real robot)", *theirs], emphasis=True)
     return t
 
 
 def coverage_table(cov: list[dict]) -> Table:
-    t = Table(["method", "variant", "trials", "coverage folded", "after the 1st action", "at the end", "actions", "plan said unfolded",
-               "off-table refusals", "other errors"],
+    from evaluation.unfold.metrics import STOPS
+
+    t = Table(["method", "variant", "trials", "coverage folded", "after the 1st action", "at the end", "actions",
+               *[f"ended: {k}" for k in STOPS]],
               title="Coverage (top-view area / flat area, relative to the garment before folding), means over the trials "
-                    "without a physics failure")  # fmt: skip
+                    "without a setup failure, and how the trials ended")  # fmt: skip
     for c in cov:
         first = "" if c["after_first"] is None else f"{c['after_first']:.2f}"
         t.add([c["method"], c["variant"], c["trials"], f"{c['folded']:.2f}", first, f"{c['end']:.2f}", f"{c['actions']:.1f}",
-               c["plan_unfolded"], c["off_table"], c["other_errors"]])  # fmt: skip
+               *[c["stops"][k] for k in STOPS]])  # fmt: skip
     return t
 
 
@@ -53,9 +58,10 @@ def tables(metrics: dict, u) -> list[tuple[str, Table]]:
             thesis = THESIS_TABLE_7_3[variant] if method == "thesis" else None
         else:
             thesis = THESIS_TABLE_7_4 if method == "thesis" else None
+        pooled = tab["columns"][: tab["columns"].index("all")]
         title = f"Table {table}, {variant} variant, {method} method: {n['run']} trials over {len(cats)} categories " \
-                f"(planned {n['planned_per_category']} per category)"  # fmt: skip
-        out.append((f"Table {table}: {variant} variant, {method} method", stage_table(title, tab, thesis, cats)))
+                f"(planned {n['planned_per_category']} per category; \"all\" over {', '.join(pooled)})"  # fmt: skip
+        out.append((f"Table {table}: {variant} variant, {method} method", stage_table(title, tab, thesis)))
     out.append(("Coverage", coverage_table(metrics["coverage"])))
     s = metrics["same_observation"]
     same = Table(["measure", *s["fold_edge_on_scripted_line_pct"], *s["highest_region_on_fold_pct"]],
@@ -71,8 +77,9 @@ def headline(metrics: dict) -> list[dict]:
     out = []
     tab = metrics["tables"].get("7.4/3d/thesis")
     if tab:
+        i = tab["columns"].index("all")
         for st in ("segmentation", "clustering", "pick_place"):
-            ours, thesis = tab[st][-1], THESIS_TABLE_7_4[st][-1]
+            ours, thesis = tab[st][i], THESIS_TABLE_7_4[st][-1]
             ok = ours is not None and abs(ours - thesis) <= 10
             out.append({"what": f"table 7.4 {st} success %, thesis method, 3D", "thesis": thesis, "ours": ours,
                         "verdict": "reproduced (within 10 points)" if ok else "not reproduced"})  # fmt: skip
@@ -118,7 +125,7 @@ def overlays_figure(figure: list, path: Path) -> None:
             ax.set_title(f"{s.category}: {row['error'][:60]}", fontsize=7)
             continue
         ok = "ok" if row["success"]["pick_place"] else "fail"
-        overlay(ax, plan, f"{s.category} #{s.index} {s.variant} {s.method}: first action {ok}", layers)
+        overlay(ax, plan, f"{s.category} #{s.index} {s.variant} {s.method}: pick & place {ok}", layers)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.tight_layout()
@@ -133,7 +140,7 @@ def build(out: Path, rows: list[dict], run: dict, figure: list | None = None) ->
     u = cfg.unfold
     metrics = compute(rows, u, cfg.seed)
     metrics["label"] = cfg.label or LABEL
-    metrics["summary"] = headline(metrics)
+    metrics["summary"]["headline"] = headline(metrics)
     tabs = tables(metrics, u)
     if figure is not None:
         overlays_figure(figure, out / "overlays.png")
@@ -157,4 +164,4 @@ def rebuild(folder: Path, run: dict) -> dict:
     done = load_rows(folder / TRIALS, row_key)
     t73, t74 = plan_specs(cfg.unfold, cfg.seed)
     keys = list(dict.fromkeys(s.key for s in t73 + t74))
-    return {"headline": build(folder, [done[k] for k in keys if k in done], run)["summary"]}
+    return {"headline": build(folder, [done[k] for k in keys if k in done], run)["summary"]["headline"]}

@@ -6,13 +6,22 @@ Frames and signs: positions (m) in the robot's base frame with z up (away from t
 ``force`` (N) is what the tool exerts on the surface, so pressing down reads negative and the
 thesis's target is F_d = -20 N. Phases: ``approach`` (to ``approach_height`` above the first
 waypoint), ``lower`` (down at ``lower_speed`` until F_z < ``contact_threshold``), ``follow``
-(eq. 5.6: in x, y the displacement v_t dt towards the next waypoint; in z the increment
-K_f (F_dz - F_z), so the height settles where the pressing force equals the target; a waypoint
-is reached within ``tolerance`` in x, y), ``retreat`` (up to ``approach_height``), ``done``.
+(eq. 5.6: in x, y the displacement v_t dt towards the next waypoint; in z the law named by
+``force_law``; a waypoint is reached within ``tolerance`` in x, y), ``retreat`` (up to
+``approach_height``), ``done``.
 
-K_f is the z displacement (m) per newton of force error per control period: the loop's gain
-is K_f times the stiffness of board and garment (N/m) and must stay below 2 to converge
-(0.005 m/N, the thesis's robot, suits a contact of up to ~400 N/m at one step per period).
+Force laws in z (``ControllerConfig.force_law``):
+
+- ``"velocity"`` (eq. 5.6, the default): c_z(tau) = c_z(tau - 1) + K_f (F_dz - F_z(tau)) is the
+  commanded z *velocity* (m/s), so it integrates the force error, as the thesis's robot code
+  did (a Cartesian velocity command, the force error added to it every period); the tool moves
+  c_z dt per period. ``force_gain`` K_f is in (m/s)/N per period. Against a stiffness k (N/m) the
+  loop is a double integrator: it converges only where the contact (or the arm) damps it, and
+  it oscillates about the target on an undamped spring (with K_f k dt < 4 it stays bounded).
+  c_z starts at 0 on contact (the robot code's ``xdot[2] = 0`` when advancing).
+- ``"displacement"`` (ours, an option): the z displacement per period is K_f (F_dz - F_z),
+  ``force_gain`` in m/N per period: one integrator fewer, a first-order loop whose gain K_f k
+  must stay below 2 to converge.
 """
 
 from __future__ import annotations
@@ -21,18 +30,29 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+FORCE_LAWS = ("velocity", "displacement")
+
 
 @dataclass
 class ControllerConfig:
     target_force: float = -20.0  # N, F_dz
-    force_gain: float = 0.005  # m/N per period, K_f
+    force_gain: float = 0.005  # K_f: (m/s)/N per period ("velocity"), m/N per period ("displacement")
+    force_law: str = "velocity"  # "velocity" (eq. 5.6) or "displacement" (ours); see the module docstring
     speed: float = 0.02  # m/s, v_t
     contact_threshold: float = -2.0  # N: contact once F_z is below this
     lower_speed: float = 0.01  # m/s
     approach_height: float = 0.05  # m above the first / last waypoint
     approach_speed: float = 0.1  # m/s, free-space moves (approach, retreat)
     tolerance: float = 0.005  # m, waypoint reached in x, y
-    max_step: float = 0.01  # m, largest z correction per period (a safety clamp)
+    max_step: float = 0.01  # m, largest z correction per period (a safety clamp; it bounds c_z dt too)
+
+    def __post_init__(self):
+        if self.force_law not in FORCE_LAWS:
+            raise ValueError(f"force_law must be one of {FORCE_LAWS}, got {self.force_law!r}")
+        for name in ("force_gain", "speed", "lower_speed", "approach_speed", "tolerance", "max_step"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
 
 
 @dataclass
@@ -44,6 +64,7 @@ class IroningController:
     phase: str = "approach"
     index: int = 0
     log: list = field(default_factory=list)
+    velocity_z: float = 0.0  # m/s, c_z of eq. 5.6 ("velocity" law)
 
     def __post_init__(self):
         w = np.asarray(self.waypoints, float)
@@ -69,6 +90,7 @@ class IroningController:
         elif self.phase == "lower":
             if f[2] < c.contact_threshold:
                 self.phase = "follow"
+                self.velocity_z = 0.0
             else:
                 d[2] = -c.lower_speed * dt
         elif self.phase == "follow":
@@ -83,7 +105,12 @@ class IroningController:
             dist = float(np.linalg.norm(heading))
             if dist > 0:
                 d[:2] = heading / dist * min(c.speed * dt, dist)
-            d[2] = float(np.clip(c.force_gain * (c.target_force - f[2]), -c.max_step, c.max_step))
+            if c.force_law == "velocity":
+                v_max = c.max_step / dt
+                self.velocity_z = float(np.clip(self.velocity_z + c.force_gain * (c.target_force - f[2]), -v_max, v_max))
+                d[2] = self.velocity_z * dt
+            else:
+                d[2] = float(np.clip(c.force_gain * (c.target_force - f[2]), -c.max_step, c.max_step))
         elif self.phase == "retreat":
             goal = np.r_[p[:2], w[-1][2] + c.approach_height]
             d = _towards(p, goal, c.approach_speed * dt)

@@ -10,8 +10,12 @@ field, dotted with the point's own normal. ``method="exact"`` sums the neighbour
 k-d tree ball pairs, in chunks (the reference); ``method="voxel"`` accumulates normals and
 counts on a voxel grid and filters them with a ball kernel by FFT (`scipy.signal.fftconvolve`),
 each point reading the result trilinearly at its position (approximate: neighbourhoods are
-rounded to voxels; its thesis-band wrinkle mask agrees with the exact one at JSI 0.999 on
-`bench/wild.py`'s cloud). Normals are
+rounded to voxels; how far its thesis-band wrinkle mask is from the exact one's is measured, as
+a JSI between the two masks, by `bench/wild.py` on its synthetic million-point cloud and by the
+ironing replay's perception trials on their ~42 k-point garment scans, median
+``table_7_5.exact_vs_voxel_jsi_median`` in ``reports/iron/metrics.json``; the replay's scans,
+not the benchmark's cloud, chose "voxel" as `plan_ironing`'s default: its masks score a higher
+JSI against the replay's ground truth than the exact method's, in less time, table 7.5). Normals are
 computed the same two ways (exact pairs, or the voxel grid's moments filtered by the
 normal-radius ball). The original C++ started its accumulator at +1 by mistake; not here.
 """

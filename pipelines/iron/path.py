@@ -1,13 +1,16 @@
 """From WiLD values to an ironing path (thesis 5.3).
 
-Points are (N, 3) metres in the board frame (z along the board normal, away from it). Steps:
-the wrinkle mask (eq. 5.5: WiLD min-max normalised, soft wrinkles inside (low, high)); a top
-view at ``resolution`` m/px with z-buffering (each cell shows its highest point); a closing
-whose erosion (11 px) is larger than its dilation (3 px), so thin curved rims vanish; the
-largest blob; its Zhang-Suen skeleton (scikit-image); the skeleton as a graph (8-connected
-pixels); the path between two leaves, from the leaf farthest from the garment's contour to the
-nearest (ironing from the interior towards the rim, so trapped air leaves: the thesis's stated
-intent and the authors' code, not its bullet list); waypoints back in 3D.
+Points are (N, 3) metres in the board frame (z along the board normal, away from it). Steps,
+in the thesis's order (5.5): a top view at ``resolution`` m/px with z-buffering (each cell
+shows its highest point), giving the WiLD 2D image and the garment's occupancy mask; a closing
+of the occupancy mask whose erosion (11 px) is larger than its dilation (3 px), so the curved
+outer rim of the garment is dropped (`garment_region`; the garment's contour comes from this
+cleaned mask); the WiLD image min-max normalised over the cleaned mask and eq. 5.5 applied
+(soft wrinkles inside (low, high)); blob labelling and the largest blob; its Zhang-Suen skeleton
+(scikit-image); the skeleton as a graph (8-connected pixels); the path between two leaves, from
+the leaf farthest from the garment's contour to the nearest (ironing from the interior towards
+the rim, so trapped air leaves: the thesis's stated intent and the authors' code, not its bullet
+list); waypoints back in 3D.
 """
 
 from __future__ import annotations
@@ -34,23 +37,37 @@ def check_normalise(normalise: str) -> None:
         raise ValueError(f"normalise must be one of {NORMALISATIONS}, got {normalise!r}")
 
 
-def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND, normalise: str = "minmax") -> np.ndarray:
-    """(N,) bool: eq. 5.5 on WiLD values (NaN never flagged), after normalising them to [0, 1]:
-    ``normalise`` "minmax" (the thesis: between the extreme values) or "percentile" (ours:
-    between the 1st and 99th percentiles, unclipped, so that one outlying point cannot move the
-    band: in the replay one point at WiLD 0.16, the next at 0.35, moved a scan's JSI from 0.50
-    to 0.23; docs/iron.md)."""
+def normalisation_bounds(values: np.ndarray, normalise: str = "minmax") -> tuple[float, float] | None:
+    """(low, high) WiLD values that map to 0 and 1: ``normalise`` "minmax" (the thesis: the
+    extreme values) or "percentile" (ours: the 1st and 99th percentiles, unclipped, so that one
+    outlying point cannot move the band: in the replay one point at WiLD 0.16, the next at 0.35,
+    moved a scan's JSI from 0.50 to 0.23; docs/iron.md). None when no value is finite."""
     check_normalise(normalise)
     v = np.asarray(values, float)
     ok = np.isfinite(v)
     if not ok.any():
-        return np.zeros(len(v), bool)
+        return None
     if normalise == "minmax":
-        lo, hi = float(v[ok].min()), float(v[ok].max())
-    else:
-        lo, hi = (float(x) for x in np.percentile(v[ok], PERCENTILES))
-    norm = (v - lo) / (hi - lo) if hi > lo else np.ones_like(v)
-    return ok & (norm > band[0]) & (norm < band[1])
+        return float(v[ok].min()), float(v[ok].max())
+    lo, hi = np.percentile(v[ok], PERCENTILES)
+    return float(lo), float(hi)
+
+
+def band_mask(values: np.ndarray, bounds: tuple[float, float] | None, band: tuple[float, float] = BAND) -> np.ndarray:
+    """Eq. 5.5 on values normalised by ``bounds`` (`normalisation_bounds`); NaN never flagged."""
+    v = np.asarray(values, float)
+    if bounds is None:
+        return np.zeros(v.shape, bool)
+    lo, hi = bounds
+    with np.errstate(invalid="ignore"):
+        norm = (v - lo) / (hi - lo) if hi > lo else np.where(np.isfinite(v), 1.0, np.nan)
+        return np.isfinite(v) & (norm > band[0]) & (norm < band[1])
+
+
+def wrinkle_mask(values: np.ndarray, band: tuple[float, float] = BAND, normalise: str = "minmax") -> np.ndarray:
+    """(N,) bool: eq. 5.5 on WiLD values (NaN never flagged), normalised over these values
+    (``normalise`` as `normalisation_bounds`)."""
+    return band_mask(values, normalisation_bounds(values, normalise), band)
 
 
 def wrinkleness(mask: np.ndarray) -> float:
@@ -67,10 +84,20 @@ class TopView:
     index: np.ndarray
     origin: np.ndarray
     resolution: float
+    #: (N, 2) int (row, col) of every point's cell
+    cells: np.ndarray | None = None
 
     def image(self, flags: np.ndarray) -> np.ndarray:
         """(H, W) bool: the flag of each cell's highest point."""
         return np.where(self.index >= 0, np.asarray(flags, bool)[np.maximum(self.index, 0)], False)
+
+    def values(self, v: np.ndarray) -> np.ndarray:
+        """(H, W) float: the value of each cell's highest point (z-buffering), NaN where empty."""
+        return np.where(self.index >= 0, np.asarray(v, float)[np.maximum(self.index, 0)], np.nan)
+
+    def lookup(self, img: np.ndarray) -> np.ndarray:
+        """(N,) the value of ``img`` (H, W) at every point's cell."""
+        return img[self.cells[:, 0], self.cells[:, 1]]
 
 
 def top_view(points: np.ndarray, resolution: float = RESOLUTION) -> TopView:
@@ -83,14 +110,24 @@ def top_view(points: np.ndarray, resolution: float = RESOLUTION) -> TopView:
     last = np.r_[flat[order][1:] != flat[order][:-1], True]
     index = np.full(h * w, -1, np.int64)
     index[flat[order][last]] = order[last]
-    return TopView(index.reshape(h, w), origin, resolution)
+    return TopView(index.reshape(h, w), origin, resolution, cr[:, ::-1].copy())
 
 
 def clean_mask(img: np.ndarray, dilate: int = DILATE, erode: int = ERODE) -> np.ndarray:
     """Dilate by ``dilate`` then erode by ``erode`` (square kernels): gaps close, and strokes
-    thinner than about erode - dilate px disappear."""
+    thinner than about erode - dilate px disappear (on a garment mask: its outer rim, about
+    (erode - dilate) / 2 px deep)."""
     m = cv2.dilate(img.astype(np.uint8), np.ones((dilate, dilate), np.uint8))
     return cv2.erode(m, np.ones((erode, erode), np.uint8)).astype(bool)
+
+
+def garment_region(occupancy: np.ndarray, dilate: int = DILATE, erode: int = ERODE) -> np.ndarray:
+    """(H, W) bool: the garment's occupancy mask closed by `clean_mask` (empty cells filled,
+    the curved rim dropped), its largest blob: where wrinkles are looked for, and whose contour
+    orders the path."""
+    from pipelines.unfold.contour import largest_blob
+
+    return largest_blob(clean_mask(occupancy, dilate, erode))
 
 
 def skeleton_path(blob: np.ndarray, garment: np.ndarray) -> np.ndarray:
@@ -126,9 +163,10 @@ def skeleton_path(blob: np.ndarray, garment: np.ndarray) -> np.ndarray:
         leaves = np.array([0, len(rc) - 1])
     inside = cv2.distanceTransform(np.pad(garment, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
     depth = inside[rc[leaves, 0], rc[leaves, 1]]
-    start, end = leaves[int(np.argmax(depth))], leaves[int(np.argmin(depth))]
-    if start == end:
-        return rc[[start]]
+    first = int(np.argmax(depth))
+    start = leaves[first]
+    others = np.delete(np.arange(len(leaves)), first)  # the end is another leaf, also when depths tie
+    end = leaves[others[int(np.argmin(depth[others]))]]
     _, pred = dijkstra(g, indices=start, return_predecessors=True)
     path = [end]
     while path[-1] != start and pred[path[-1]] >= 0:

@@ -12,17 +12,21 @@ from pipelines.iron.descriptors import wild
 from pipelines.iron.path import (
     BAND,
     RESOLUTION,
+    band_mask,
     check_normalise,
-    clean_mask,
+    garment_region,
+    normalisation_bounds,
     skeleton_path,
     top_view,
     waypoints_3d,
-    wrinkle_mask,
     wrinkleness,
 )
 from pipelines.iron.segmentation import BoardSegmentation, segment_board
 from pipelines.planes import check_points, plane_frame
 from pipelines.unfold.contour import largest_blob
+
+#: where the WiLD values are normalised: the cleaned 2D image (the thesis) or the 3D points
+NORMALISE_ON = ("image", "points")
 
 
 @dataclass
@@ -62,15 +66,27 @@ def plan_ironing(
     normal_radius: float = 0.02,
     band: tuple[float, float] = BAND,
     normalise: str = "minmax",
+    normalise_on: str = "image",
     method: str = "voxel",
     resolution: float = RESOLUTION,
     seed: int = 0,
 ) -> IroningPlan:
-    """Segment the garment on the board, WiLD (``method`` "voxel" or "exact"), the wrinkle band
-    (``normalise`` as `path.wrinkle_mask`), the path.
+    """Segment the garment on the board, WiLD (``method`` "voxel" or "exact"), the path stage
+    in the thesis's order (`pipelines.iron.path`): top view, the occupancy mask closed (rim
+    dropped), eq. 5.5's band (``band`` low, high) on the WiLD image normalised (``normalise``
+    "minmax" or "percentile", `path.normalisation_bounds`) over the cleaned mask's cells
+    (``normalise_on="image"``, the thesis) or over the garment's 3D points (``"points"``, an
+    option), the largest blob's skeleton path.
     ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
     ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the garment)."""
     check_normalise(normalise)  # fail before the segmentation's work
+    if normalise_on not in NORMALISE_ON:
+        raise ValueError(f"normalise_on must be one of {NORMALISE_ON}, got {normalise_on!r}")
+    lo_hi = np.asarray(band, float)
+    if lo_hi.shape != (2,) or not np.all(np.isfinite(lo_hi)) or not 0.0 <= lo_hi[0] < lo_hi[1] <= 1.0:
+        raise ValueError(f"band must be (low, high) with 0 <= low < high <= 1, got {band!r}")
+    if not (np.isfinite(resolution) and resolution > 0):
+        raise ValueError(f"resolution must be > 0 m/px, got {resolution!r}")
     pts = check_points(points, min_points=50)
     t0 = time.perf_counter()
     seg = segment_board(pts, colors, up=up, seed=seed)
@@ -81,12 +97,13 @@ def plan_ironing(
     R, t = input_from_board[:3, :3], input_from_board[:3, 3]
     w = wild(local, radius=radius, normal_radius=normal_radius, viewpoint=vp, method=method)
     t2 = time.perf_counter()
-    flags = wrinkle_mask(w, band, normalise)
     view = top_view(local, resolution)
-    garment_img = view.index >= 0
-    img = view.image(flags)
-    blob = largest_blob(clean_mask(img))
-    path = skeleton_path(blob, largest_blob(garment_img)) if blob.any() else np.zeros((0, 2), np.int64)
+    region = garment_region(view.index >= 0)
+    wild_img = np.where(region, view.values(w), np.nan)
+    bounds = normalisation_bounds(wild_img if normalise_on == "image" else w, normalise)
+    blob = largest_blob(band_mask(wild_img, bounds, band))
+    flags = band_mask(w, bounds, band) & view.lookup(region)
+    path = skeleton_path(blob, region) if blob.any() else np.zeros((0, 2), np.int64)
     wp_local = waypoints_3d(path, view, local)
     waypoints = wp_local @ R.T + t if len(wp_local) else np.zeros((0, 3))
     full_mask = np.zeros(len(pts), bool)
@@ -95,5 +112,5 @@ def plan_ironing(
     full_wild[g] = w
     seconds = {"segmentation": t1 - t0, "wild": t2 - t1, "path": time.perf_counter() - t2}
     stages = {"garment_points": int(len(g)), "path_px": path, "blob_px": int(blob.sum()), "input_from_board": input_from_board,
-              "seconds": seconds}  # fmt: skip
+              "region_px": int(region.sum()), "bounds": bounds, "seconds": seconds}  # fmt: skip
     return IroningPlan(waypoints, full_mask, wrinkleness(flags), full_wild, seg, stages)

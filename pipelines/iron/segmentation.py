@@ -16,7 +16,7 @@ Input: an (N, 3) cloud in metres in a frame whose ``up`` direction points away f
    garment's thickness: a larger one let RANSAC take the garment's flat part for the board
    when the garment had more points than the visible board.
 2. Distance filtering: points from ``-threshold`` to ``max_height`` above the board plane and
-   within the board inliers' extent.
+   within the board inliers' extent in that plane.
 3. With colours: k-means (k = 2, scikit-learn) on standardised (x, y, z, h, s, v); the board's
    cluster is the one whose mean colour is nearer the colour of the board plane's RANSAC
    inliers (naming clusters by position split the garment in half when few board points
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipelines.planes import Plane, check_points, fit_plane, largest_cluster, voxel_indices
+from pipelines.planes import Plane, check_points, fit_plane, largest_cluster, plane_frame, voxel_indices
 
 THRESHOLD = 0.002  # m
 VOXEL = 0.005  # m, for RANSAC
@@ -105,9 +105,13 @@ def segment_board(points: np.ndarray, colors: np.ndarray | None = None, up: np.n
     board, board_vox = horizontal[max(rest, key=lambda k: len(horizontal[k][1]))]
     board_points = np.isin(inverse, board_vox) & (np.abs(board.distance(pts)) <= THRESHOLD)
     d = board.distance(pts)
-    bp = pts[board_points]
+    # the board inliers' extent in the board plane (x, y of its frame): a bounding box in the
+    # input frame would also bound the height, and cut off a ridge's crest 2 cm above the board
+    frame = plane_frame(board)
+    in_plane = (pts - frame[:3, 3]) @ frame[:3, :2]
+    bp = in_plane[board_points]
     lo, hi = bp.min(axis=0) - 0.02, bp.max(axis=0) + 0.02
-    near = (d >= -THRESHOLD) & (d <= MAX_HEIGHT) & np.all((pts >= lo) & (pts <= hi), axis=1)
+    near = (d >= -THRESHOLD) & (d <= MAX_HEIGHT) & np.all((in_plane >= lo) & (in_plane <= hi), axis=1)
     if colors is None:
         cand = near & (d > THRESHOLD)
     else:

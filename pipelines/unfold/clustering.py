@@ -13,7 +13,7 @@ of 0.1 mm on a 4 mm layer step already pushes the disk-5 gradient above 10 every
 no marker survives (the whole garment becomes one region; `tests/test_unfold.py` keeps a case).
 Without it the thesis's marker rule works on noisy maps, over-segmenting flat layers into
 several regions of equal median, which bumpiness tolerates. ``equalize=True`` restores the
-published order; the unfolding harness reports clustering with both.
+published order (an option of `plan_unfold`; the unfolding replay runs without it).
 
 Speed (end to end: ``bench/plan_unfold.py``; the per-step factors below come from one
 profiling session, not a kept benchmark): TV denoising in float32 (2.7x faster than float64, same

@@ -12,12 +12,19 @@ to every path alike.
 Fold-edge rules (``rule=``):
 
 - ``"bumpiness"`` (the thesis): the edge of the lowest-B path.
-- ``"steps"`` (ours): B counts every small difference between split regions, so it grows
+- ``"steps"`` (an option): B counts every small difference between split regions, so it grows
   with path length, and a long path over a noisy top layer can outscore a short one down a
   single layer step. This rule counts only jumps larger than half a layer
   (``layer_step / 2``) and, among the paths with the fewest, prefers the edge about which the
   mirrored highest region lands most on the table (where an unfolded flap must go), then the
   lowest B.
+- ``"crease"`` (ours, `crease_edge`): no candidate paths. A fold's crease is the one stretch of
+  the garment's outline along which the folded-over layer lies all the way: the flap and the
+  layer under it share that chord, while everywhere else the outline is one layer's (where the
+  flap reaches over the table) or the other's. Each contour edge is scored by the share s of
+  its length with the highest region just inside it (``CREASE_INSET`` px in), times the length
+  so bordered (score = s^2 L); the best edge's line is refitted to the unsimplified outline
+  pixels along it (RDP's vertices sit a pixel or two off the crease).
 
 Pick (``pick=``): ``"extend"`` (the thesis): the selected path, extended through the highest
 point, leaves the highest region at one or more boundary crossings; the crossing farthest
@@ -34,7 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-RULES = ("bumpiness", "steps")
+RULES = ("bumpiness", "steps", "crease")
+#: px: how far inside a contour edge the crease rule looks for the highest region
+CREASE_INSET = 3.0
 PICKS = ("extend", "farthest")
 
 
@@ -155,10 +164,75 @@ def candidate_paths(
     return Candidates(mids, kept, B, J, Mt)
 
 
+def _edge_samples(e0: np.ndarray, e1: np.ndarray, inset: float, mask: np.ndarray) -> np.ndarray:
+    """(n, 2) points every px along the middle 80% of edge e0-e1, moved ``inset`` px towards
+    the side where more of them fall on ``mask`` (the garment's inside)."""
+    L = float(np.linalg.norm(e1 - e0))
+    t = np.linspace(0.1, 0.9, max(int(0.8 * L), 2))
+    pts = e0[None, :] + t[:, None] * (e1 - e0)[None, :]
+    n = np.array([-(e1 - e0)[1], (e1 - e0)[0]]) / max(L, 1e-12)
+    a, b = pts + inset * n, pts - inset * n
+    va, ia = _lookup(mask.astype(np.uint8), a)
+    vb, ib = _lookup(mask.astype(np.uint8), b)
+    return a if (va.astype(bool) & ia).sum() >= (vb.astype(bool) & ib).sum() else b
+
+
+def crease_scores(contour: np.ndarray, region: np.ndarray, mask: np.ndarray, inset: float = CREASE_INSET) -> np.ndarray:
+    """(K,) the crease rule's score s^2 L of every contour edge (s: share of the edge with
+    ``region`` just inside it; L: its length, px)."""
+    K = len(contour)
+    out = np.zeros(K)
+    for k in range(K):
+        e0, e1 = contour[k], contour[(k + 1) % K]
+        L = float(np.linalg.norm(e1 - e0))
+        if L < 2:
+            continue
+        v, inside = _lookup(region.astype(np.uint8), _edge_samples(e0, e1, inset, mask))
+        s = float(np.mean(v.astype(bool) & inside))
+        out[k] = s * s * L
+    return out
+
+
+def refit_edge(outline: np.ndarray, e0: np.ndarray, e1: np.ndarray, band: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """The edge e0-e1 refitted (total least squares) to the (n, 2) ``outline`` pixels within
+    ``band`` px of it and between its ends; e0, e1 themselves when fewer than 5 are."""
+    d = e1 - e0
+    L = float(np.linalg.norm(d))
+    if L < 1e-9 or len(outline) == 0:
+        return e0, e1
+    u = d / L
+    rel = outline - e0
+    along, across = rel @ u, rel @ np.array([-u[1], u[0]])
+    near = (np.abs(across) <= band) & (along >= 0) & (along <= L)
+    if near.sum() < 5:
+        return e0, e1
+    pts = outline[near].astype(float)
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
+    v = vt[0] if vt[0] @ u >= 0 else -vt[0]
+    return c + ((e0 - c) @ v) * v, c + ((e1 - c) @ v) * v
+
+
+def crease_edge(contour: np.ndarray, region: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The crease rule: (edge index, refitted e0, e1, every edge's score); index -1 when no
+    edge has the region inside it."""
+    import cv2
+
+    scores = crease_scores(contour, region, mask)
+    if len(scores) == 0 or scores.max() <= 0:
+        return -1, np.zeros(2), np.zeros(2), scores
+    k = int(np.argmax(scores))
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    outline = np.concatenate([c[:, 0, ::-1] for c in cs]) if cs else np.zeros((0, 2))
+    e0, e1 = refit_edge(outline, contour[k], contour[(k + 1) % len(contour)])
+    return k, e0, e1, scores
+
+
 def choose_fold_edge(c: Candidates, rule: str) -> int:
-    """Index of the fold edge among the kept candidates; -1 when none was kept."""
-    if rule not in RULES:
-        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    """Index of the fold edge among the kept candidates (the "bumpiness" and "steps" rules);
+    -1 when none was kept."""
+    if rule not in ("bumpiness", "steps"):
+        raise ValueError(f"rule must be 'bumpiness' or 'steps' (the crease rule is `crease_edge`), got {rule!r}")
     idx = np.flatnonzero(c.kept)
     if len(idx) == 0:
         return -1
@@ -190,7 +264,15 @@ def pick_point(top_region: np.ndarray, e0: np.ndarray, e1: np.ndarray, start: np
     return np.round(pts[far])
 
 
-def farthest_point(top_region: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
-    """The highest region's pixel (row, col) farthest from the line e0-e1."""
-    rc = np.argwhere(top_region).astype(np.float64)
+def farthest_point(top_region: np.ndarray, e0: np.ndarray, e1: np.ndarray, erode: int = 0) -> np.ndarray:
+    """The highest region's pixel (row, col) farthest from the line e0-e1; with ``erode`` px,
+    of the region eroded by that much where anything is left (a pick that clears the
+    region's noisy rim)."""
+    region = top_region
+    if erode > 0:
+        import cv2
+
+        shrunk = cv2.erode(top_region.astype(np.uint8), np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)).astype(bool)
+        region = shrunk if shrunk.any() else top_region
+    rc = np.argwhere(region).astype(np.float64)
     return rc[int(np.argmax(line_distance(rc, e0, e1)))]

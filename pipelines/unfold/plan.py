@@ -10,7 +10,18 @@ import numpy as np
 from pipelines.geometry import Intrinsics
 from pipelines.unfold.clustering import Clusters, cluster_heights, threshold_clusters
 from pipelines.unfold.contour import garment_contour, largest_blob
-from pipelines.unfold.pick_place import PICKS, RULES, Candidates, candidate_paths, choose_fold_edge, farthest_point, mirror, pick_point
+from pipelines.unfold.pick_place import (
+    CREASE_INSET,
+    PICKS,
+    RULES,
+    Candidates,
+    candidate_paths,
+    choose_fold_edge,
+    crease_edge,
+    farthest_point,
+    mirror,
+    pick_point,
+)
 from pipelines.unfold.segmentation import HeightMap, colour_heightmap, segment_cloud
 
 #: One garment layer (m). Only the ``steps`` rule and the "already unfolded" test use it:
@@ -20,16 +31,29 @@ SAMPLE_STEP = 1.0  # px, l of eq. 4.2 (the authors' code)
 CLUSTERINGS = ("watershed", "threshold")  # thesis, ours (see `clustering`)
 STARTS = ("highest", "centre")
 MIN_GARMENT_PX = 50
+#: The public switch of `plan_unfold`: each method's stage options (any may be overridden).
+#: "thesis": watershed clustering, the lowest-bumpiness path's edge, the extended path's pick,
+#: and an action on every observation (the thesis has no "already unfolded" test). "ours":
+#: two-level clustering, the crease rule, the flap's pixel farthest from the crease, and no
+#: action when no folded-over layer is seen (``stop_flat``).
+METHODS = {
+    "thesis": {"clustering": "watershed", "rule": "bumpiness", "pick": "extend", "start": "highest", "stop_flat": False},
+    "ours": {"clustering": "threshold", "rule": "crease", "pick": "farthest", "start": "centre", "stop_flat": True},
+}
+PICK_ERODE = 3  # px: the "farthest" pick keeps this far inside the flap's region
+MIN_FOLDED_SHARE = 0.005  # of the garment's area: smaller folded-over components are noise
 
 
 @dataclass
 class UnfoldPlan:
     """Result of `plan_unfold`. Pixel coordinates are (row, col) of the height map.
 
-    ``unfolded`` True means no layer step was found (``reason`` says why) and there is no
-    action: ``pick_px``, ``place_px`` and ``fold_edge`` are None. Otherwise ``fold_edge`` is
+    ``unfolded`` True means the plan has no action (``reason`` says why: no layer step seen,
+    with ``stop_flat``, or no fold edge found): ``pick_px``, ``place_px`` and ``fold_edge``
+    are None. Otherwise ``fold_edge`` is
     the contour edge ((row, col), (row, col)), ``pick_px`` / ``place_px`` the action.
-    ``bumpiness`` (m) holds one value per kept candidate path (``candidates`` has all edges).
+    ``bumpiness`` (m) holds one value per kept candidate path (``candidates`` has all edges;
+    both empty / None under the crease rule, whose edge scores are ``stages["crease_scores"]``).
     Intermediate stages: ``mask`` (H, W) bool, ``contour`` (K, 2), ``clusters``; ``heightmap``
     is set when the plan started from a sensor (it converts pixels to 3D points)."""
 
@@ -85,31 +109,38 @@ def plan_unfold(
     height: np.ndarray,
     mask: np.ndarray | None = None,
     resolution: float = 0.005,
-    rule: str = "bumpiness",
+    method: str = "thesis",
+    *,
+    rule: str | None = None,
+    clustering: str | None = None,
+    pick: str | None = None,
+    start: str | None = None,
+    stop_flat: bool | None = None,
     layer_step: float = LAYER_STEP,
     step: float = SAMPLE_STEP,
     equalize: bool = False,
-    clustering: str = "watershed",
-    pick: str = "extend",
-    start: str = "highest",
-    min_region_share: float | None = None,
 ) -> UnfoldPlan:
     """Plan one unfolding action on a top-view height map.
 
     ``height`` (H, W) float, metres above the table, 0 or NaN off the garment; ``mask`` (H, W)
-    bool (default: height > 0); ``resolution`` m/px (used for the metric outputs in
-    ``stages``); ``rule`` "bumpiness" (thesis) or "steps" (ours, see `pick_place`);
-    ``equalize`` the clustering's histogram equalisation (off by default, see `clustering`);
-    ``clustering`` "watershed" (thesis) or "threshold" (ours, `clustering.threshold_clusters`);
-    ``pick`` "extend" (thesis) or "farthest" (ours, see `pick_place`); ``start`` of the
-    candidate paths: "highest" (thesis: the highest point of the highest region) or "centre"
-    (ours: the region's pixel farthest from its boundary; a sloping flap's highest point sits
-    on its crease, often on the contour itself, where every path looks alike).
-    ``min_region_share`` (ours, off by default: the thesis acts on any layer step) is a
-    stopping rule: when the highest region covers less than this share of the garment's area
-    the garment counts as unfolded (a crumple, not a fold; later actions on crumples undid
-    the first action's gain in the replay, docs/unfold.md).
-    An empty mask raises ValueError; a map without a layer step gives ``unfolded=True``."""
+    bool (default: height > 0); ``resolution`` m/px (the metric outputs in ``stages``);
+    ``method`` "thesis" or "ours" (`METHODS`), whose stage options these override:
+    ``clustering`` "watershed" (thesis) or "threshold" (`clustering.threshold_clusters`);
+    ``rule`` "bumpiness" (thesis), "steps" or "crease" (see `pick_place`); ``pick`` "extend"
+    (thesis) or "farthest" (see `pick_place`); ``start`` of the candidate paths: "highest"
+    (thesis: the highest point of the highest region) or "centre" (the region's pixel farthest
+    from its boundary; a sloping flap's highest point sits on its crease); ``stop_flat``: no
+    action, ``unfolded=True``, when the highest region is less than half a layer
+    (``layer_step``) above the lowest layer. ``equalize`` the watershed clustering's histogram
+    equalisation (off by default, see `clustering`).
+    An empty mask raises ValueError."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {tuple(METHODS)}, got {method!r}")
+    opts = dict(METHODS[method])
+    for k, v in (("rule", rule), ("clustering", clustering), ("pick", pick), ("start", start), ("stop_flat", stop_flat)):
+        if v is not None:
+            opts[k] = v
+    rule, clustering, pick, start = opts["rule"], opts["clustering"], opts["pick"], opts["start"]
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     if start not in STARTS:
@@ -118,10 +149,10 @@ def plan_unfold(
         raise ValueError(f"pick must be one of {PICKS}, got {pick!r}")
     if clustering not in CLUSTERINGS:
         raise ValueError(f"clustering must be one of {CLUSTERINGS}, got {clustering!r}")
-    if resolution <= 0:
+    if not (np.isfinite(resolution) and resolution > 0):
         raise ValueError(f"resolution must be > 0 m/px, got {resolution}")
-    if min_region_share is not None and not 0.0 <= min_region_share < 1.0:
-        raise ValueError(f"min_region_share must be None or in [0, 1), got {min_region_share}")
+    if not (np.isfinite(layer_step) and layer_step > 0):
+        raise ValueError(f"layer_step must be > 0 m, got {layer_step}")
     h, m = _check_height(height, mask)
     m = largest_blob(m)  # garment_contour takes the largest blob of this again: cheap on one blob
     if m.sum() < MIN_GARMENT_PX:
@@ -143,11 +174,8 @@ def plan_unfold(
     share = float(region.sum() / m.sum())
     base = float(np.percentile(h[m], 10))  # the lowest layer (a flap may cover most of the garment)
     top = float(cl.medians[cl.highest])
-    if top - base < layer_step / 2:
+    if opts["stop_flat"] and top - base < layer_step / 2:
         return done(f"no layer step: highest region {top * 1e3:.1f} mm vs lowest layer {base * 1e3:.1f} mm", cl)
-    if min_region_share is not None and share < min_region_share:
-        return done(f"highest region {100 * share:.1f}% of the garment, below min_region_share {100 * min_region_share:.1f}%: "
-                    "a crumple, treated as unfolded", cl)  # fmt: skip
     if start == "highest":
         origin = np.array(cl.highest_point, float)
     else:
@@ -155,14 +183,29 @@ def plan_unfold(
 
         dist = cv2.distanceTransform(np.pad(region, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
         origin = np.array(np.unravel_index(int(np.argmax(dist)), dist.shape), float)
-    cands = candidate_paths(contour, origin, cl.clustered, m, region, step, layer_step / 2)
-    k = choose_fold_edge(cands, rule)
-    if k < 0:
-        return done("every candidate path crosses the contour", cl, cands)
-    e0, e1 = contour[k], contour[(k + 1) % len(contour)]
-    pick_px = pick_point(region, e0, e1, cands.midpoints[k], origin) if pick == "extend" else farthest_point(region, e0, e1)
+    stages = {}
+    flap = region
+    if rule == "crease":
+        # every folded-over pixel, not only the highest region: where a flap crosses a gap of
+        # the layer below (between trouser legs) its two-layer part falls apart in pieces
+        flap = _folded(cl, m, base + layer_step / 2)
+        cands = None
+        k, e0, e1, scores = crease_edge(contour, flap, m)
+        if k < 0:
+            return done("no contour edge has the folded-over layer inside it", cl)
+        stages["crease_scores"] = scores.tolist()
+        flap = _touching(flap, e0, e1)
+        through = 0.5 * (contour[k] + contour[(k + 1) % len(contour)])
+    else:
+        cands = candidate_paths(contour, origin, cl.clustered, m, region, step, layer_step / 2)
+        k = choose_fold_edge(cands, rule)
+        if k < 0:
+            return done("every candidate path crosses the contour", cl, cands)
+        e0, e1 = contour[k], contour[(k + 1) % len(contour)]
+        through = cands.midpoints[k]
+    pick_px = pick_point(flap, e0, e1, through, origin) if pick == "extend" else farthest_point(flap, e0, e1, PICK_ERODE)
     place = mirror(pick_px[None, :], e0, e1)[0]
-    stages = {
+    stages.update({
         "garment_area_m2": float(m.sum() * resolution**2),
         "highest_region_area_m2": float(region.sum() * resolution**2),
         "highest_region_share": share,
@@ -170,12 +213,12 @@ def plan_unfold(
         "fold_edge_index": k,
         "path_start_px": origin.tolist(),
         "drag_m": float(np.linalg.norm(place - pick_px) * resolution),
-    }
+    })  # fmt: skip
     return UnfoldPlan(
         (int(pick_px[0]), int(pick_px[1])),
         (float(place[0]), float(place[1])),
         ((float(e0[0]), float(e0[1])), (float(e1[0]), float(e1[1]))),
-        cands.bumpiness[cands.kept],
+        cands.bumpiness[cands.kept] if cands is not None else empty,
         m,
         contour,
         cl,
@@ -184,6 +227,37 @@ def plan_unfold(
         resolution,
         stages=stages,
     )
+
+
+def _folded(cl: Clusters, mask: np.ndarray, level: float) -> np.ndarray:
+    """(H, W) bool: the regions whose median is above ``level`` (m), less components under
+    `MIN_FOLDED_SHARE` of the garment (specks of noise)."""
+    from scipy import ndimage as ndi
+
+    up = mask & (cl.clustered > level)
+    lab, n = ndi.label(up)
+    if n == 0:
+        return up
+    sizes = np.bincount(lab.ravel(), minlength=n + 1)
+    keep = sizes >= MIN_FOLDED_SHARE * mask.sum()
+    keep[0] = False
+    return keep[lab]
+
+
+def _touching(folded: np.ndarray, e0: np.ndarray, e1: np.ndarray, reach: float = 2 * CREASE_INSET) -> np.ndarray:
+    """The components of ``folded`` that come within ``reach`` px of the segment e0-e1 (a
+    flap hangs from its crease; a wrinkle's bump elsewhere is not it); all when none does."""
+    from scipy import ndimage as ndi
+
+    lab, n = ndi.label(folded)
+    rc = np.argwhere(folded).astype(float)
+    d = e1 - e0
+    t = np.clip(((rc - e0) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
+    near = np.linalg.norm(rc - (e0 + t[:, None] * d), axis=1) <= reach
+    keep = np.zeros(n + 1, bool)
+    keep[np.unique(lab[folded][near])] = True
+    keep[0] = False
+    return keep[lab] if keep.any() else folded
 
 
 def _attach(plan: UnfoldPlan, hm: HeightMap, **stages) -> UnfoldPlan:
@@ -200,7 +274,7 @@ def plan_unfold_cloud(
     **options,
 ) -> UnfoldPlan:
     """3D variant: plan from an (N, 3) point cloud (m; any frame, ``up`` away from the table,
-    default +z), e.g. several fused views; ``options`` go to `plan_unfold` (rule, clustering,
+    default +z), e.g. several fused views; ``options`` go to `plan_unfold` (method, rule, clustering,
     pick, ...). `UnfoldPlan.pick_place_points` gives the action in the cloud's frame."""
     seg = segment_cloud(points, resolution=resolution, up=up, seed=seed)
     plan = plan_unfold(seg.heightmap.height, seg.heightmap.mask, resolution, **options)

@@ -5,8 +5,10 @@ cloth with Shewchuk's Triangle (the ``triangle`` package: constrained quality De
 Garment frame: the flat garment on the table, metres, x across (sleeves, legs side by side),
 y along its length (collar or waist at +y), z up, centred on its bounding box.
 
-Each category has a colour range (HSV, as OpenCV: H 0-180, S and V 0-255); the hoodie is dark
-and unsaturated, as the thesis's, so the colour segmentation meets its known weakness.
+Each category has a colour range (HSV, as OpenCV: H 0-180, S and V 0-255). The hoodie's is
+dark and unsaturated (V 25-65, S <= 60), as the thesis describes its hoodie: the colour
+segmentation's failure on it (Otsu on S and V keeps high S and low V) is built in by this
+choice of range, a reproduction of the thesis's setting rather than a finding.
 """
 
 from __future__ import annotations

@@ -177,7 +177,8 @@ class UnfoldWorld(ClothWorld):
         is turned over the line like a page, about a hinge two collision margins above the
         table, in ``duration`` s; then released and settled. Carrying the flap by its far side
         only (one or a few nodes, a corner) piled it up in a crumpled heap here, as did lowering
-        it straight down. Returns the fold line and what was held."""
+        it straight down. Returns the fold line (world x, y: ``normal`` . p = ``line_offset_m``)
+        and what was held (``flap_nodes``: the node indices turned over)."""
         pb, c, cfg = self.pb, self.cid, self.cfg
         x = self.nodes()
         nrm = np.array([np.cos(np.radians(normal_deg)), np.sin(np.radians(normal_deg))])
@@ -213,7 +214,8 @@ class UnfoldWorld(ClothWorld):
         pb.removeBody(body, physicsClientId=c)
         self.check()
         self.settle()
-        return {"normal_deg": float(normal_deg), "flap": float(flap), "line_offset_m": float(line_s), "held_nodes": int(len(held))}
+        return {"normal_deg": float(normal_deg), "flap": float(flap), "line_offset_m": float(line_s), "held_nodes": int(len(held)),
+                "flap_nodes": held}
 
     def unfold_action(self, pick: np.ndarray, place: np.ndarray, path_type: str = "circular") -> dict:
         """The robot's action: grasp the top layer at ``pick``, move along the chosen path
@@ -227,7 +229,11 @@ class UnfoldWorld(ClothWorld):
         if path_type == "rectangular":
             path = paths.rectangular(p0, p1, h)
         elif path_type == "trapezoidal":
-            path = paths.trapezoidal(p0, p1, h, np.radians(60), np.radians(60))
+            # legs at 60 degrees; over a drag shorter than their two runs the path is lowered
+            # until they fit (90% of the drag), instead of refusing the move
+            a = np.radians(60)
+            h = min(h, 0.45 * float(np.linalg.norm(p1[:2] - p0[:2])) * np.tan(a))
+            path = paths.trapezoidal(p0, p1, h, a, a)
         elif path_type == "circular":
             path = paths.circular(p0, p1)
         else:
