@@ -31,15 +31,22 @@ ROOT = Path(__file__).resolve().parent.parent
 TRIALS, MANIFEST, RUN = "trials.jsonl", "manifest.json", "run.json"
 
 
+#: What a row, a policy or a report's numbers cannot depend on: a commit touching only these
+#: keeps the code revision (so a documentation commit does not orphan resumable rows).
+NOT_CODE = ("reports", "docs", "tests", "*.md", "LICENSE", "CITATION.cff")
+
+
 def revision() -> str:
-    """The code's git revision; ``+dirty.<hash>`` when tracked files outside ``reports/``
-    differ from it (the hash of that diff, so two different dirty trees never compare equal)."""
+    """The code's git revision: the last commit that changed anything outside `NOT_CODE`;
+    ``+dirty.<hash>`` when such files differ from it (the hash of that diff, so two different
+    dirty trees never compare equal)."""
+    spec = [".", *(f":(exclude){p}" for p in NOT_CODE)]
     try:
-        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10).stdout
-        diff = subprocess.run(["git", "diff", "HEAD", "--", ".", ":!reports"], cwd=ROOT, capture_output=True, timeout=30).stdout
+        rev = subprocess.run(["git", "log", "-1", "--format=%H", "--", *spec], cwd=ROOT, capture_output=True, text=True, timeout=10).stdout
+        diff = subprocess.run(["git", "diff", "HEAD", "--", *spec], cwd=ROOT, capture_output=True, timeout=30).stdout
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    rev = rev.strip() or "unknown"
+    rev = rev.strip()[:12] or "unknown"
     return f"{rev}+dirty.{hashlib.sha256(diff).hexdigest()[:8]}" if diff else rev
 
 

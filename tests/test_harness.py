@@ -124,3 +124,34 @@ def test_a_committed_trial_reruns_to_its_row(report, key):
     old, new = rerun(ROOT / "reports" / report, key)
     diff, extra = differences(without_timing(old), without_timing(new))
     assert diff == [] and set(extra) <= {"observations"}
+
+
+def test_the_code_revision_ignores_documentation_commits(tmp_path, monkeypatch):
+    import subprocess
+
+    from evaluation import harness
+
+    def git(*a):
+        return subprocess.run(["git", *a], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.strip()
+
+    git("init", "-q")
+    git("config", "user.email", "t@example.org")
+    git("config", "user.name", "t")
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "docs" / "a.md").write_text("a\n")
+    git("add", "-A")
+    git("commit", "-qm", "code")
+    first = git("rev-parse", "HEAD")[:12]
+    monkeypatch.setattr(harness, "ROOT", tmp_path)
+    assert harness.revision() == first
+    (tmp_path / "docs" / "a.md").write_text("b\n")
+    (tmp_path / "README.md").write_text("readme\n")
+    assert harness.revision() == first  # uncommitted documentation: not dirty
+    git("add", "-A")
+    git("commit", "-qm", "docs")
+    assert harness.revision() == first  # a documentation commit keeps the code revision
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert harness.revision().startswith(first + "+dirty.")
+    git("commit", "-qam", "code 2")
+    assert harness.revision() == git("rev-parse", "HEAD")[:12] != first
