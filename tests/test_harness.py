@@ -98,24 +98,31 @@ def test_table_renders_markdown_and_html_and_checks_its_rows():
 def test_make_report_rebuilds_the_committed_reports_without_running_a_trial(tmp_path):
     from evaluation.report import main
 
-    for name in ("unfold", "iron", "iron_soft"):
+    for name in ("unfold", "iron"):
         shutil.copytree(ROOT / "reports" / name, tmp_path / name, ignore=shutil.ignore_patterns("*.png", "index.html", "tables.md"))
     before = {p.name: p.read_bytes() for p in (tmp_path / "unfold").iterdir() if p.name in (TRIALS, MANIFEST, "run.json")}
     assert main([str(tmp_path)]) == 0
     assert {p.name: p.read_bytes() for p in (tmp_path / "unfold").iterdir() if p.name in before} == before  # no trial ran
-    for name in ("unfold", "iron", "iron_soft"):
+    for name in ("unfold", "iron"):
         assert (tmp_path / name / "index.html").exists()
         committed = (ROOT / "reports" / name / "tables.md").read_text()
         assert (tmp_path / name / "tables.md").read_text() == committed
         m = json.loads((tmp_path / name / "metrics.json").read_text())
         assert m["revision"] and m["config"]["task"] in ("unfold", "iron") and m["summary"]
-    assert (tmp_path / "iron" / "figure_7_10_thesis.png").read_bytes()[:4] == b"\x89PNG"
+    summary = json.loads((tmp_path / "unfold" / "metrics.json").read_text())["summary"]["table_7_4"]
+    for method in ("thesis", "ours"):
+        assert {"pick_place_pct", "unfolded_pct", "coverage_gain_first_action"} <= set(summary[method])
+    summary = json.loads((tmp_path / "iron" / "metrics.json").read_text())["summary"]
+    assert summary["table_7_5"]["calibrated thresholds"]["wild_voxel"] > 0
+    for band, row in summary["table_7_6"].items():
+        assert {"path_found_first_scan_pct", "flattened_within_2_pct"} <= set(row)
+        assert (tmp_path / "iron" / f"figure_7_10_{band}.png").read_bytes()[:4] == b"\x89PNG"
     index = (tmp_path / "index.html").read_text()
-    assert "iron_soft/index.html" in index and "table 7.4 pick_place" in index
+    assert "iron/index.html" in index and "table 7.4 pick_place" in index
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("report, key", [("unfold", "skirt/12/3d/ours/0"), ("iron", "ironing/0/1/0/thesis")])
+@pytest.mark.parametrize("report, key", [("unfold", "skirt/0/colour/ours/0"), ("iron", "perception/6/2/0")])
 def test_a_committed_trial_reruns_to_its_row(report, key):
     """Slow (10-15 s each) and machine-bound: rows are deterministic per machine, and a last-bit
     difference in the settled cloth grows along a trial (docs/unfold.md, "Reproducing a row")."""
