@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,9 @@ from evaluation.harness import pool_map
 from evaluation.unfold.metrics import stage_table
 from evaluation.unfold.trials import TrialSpec, fold_counts, run_one, trial_specs
 from synth.replay.garments import CATEGORIES, _simple, draw_garment
-from synth.replay.unfold import SceneConfig, UnfoldWorld
+from synth.replay.unfold import FlexUnfoldWorld, SceneConfig, UnfoldWorld, make_world
+
+FLEX = dataclasses.replace(SceneConfig(), engine="mujoco", max_edge=0.05)
 
 
 @pytest.mark.parametrize("category", CATEGORIES)
@@ -58,6 +62,45 @@ def test_fold_hides_area_and_layer_map_counts_the_flap_twice():
         layers = w.layer_map(T, (240, 240))
         # area conserved, less what stands up in the crease loop (its triangles project smaller)
         assert layers.max() >= 2 and 0.88 * g.area < layers.sum() * res**2 <= 1.01 * g.area
+
+
+def test_the_mujoco_garment_folds_flat_and_unfolds_by_a_pinch_of_the_top_layer():
+    g = draw_garment("skirt", np.random.default_rng(1), max_edge=0.05)
+    with make_world(g, FLEX) as w:
+        assert isinstance(w, FlexUnfoldWorld)
+        w.settle(0.2)
+        flat = w.coverage()
+        assert flat == pytest.approx(1.0, abs=0.03)
+        line = w.fold(0.0, 0.35)
+        x = w.nodes()
+        r = FLEX.flex_radius
+        far = line["flap_nodes"][x[line["flap_nodes"], 0] < line["line_offset_m"] - 0.1]  # the flap away from the crease
+        assert len(far) and np.median(x[far, 2]) == pytest.approx(3 * r, abs=1e-3)  # flat on the lower layer
+        folded = w.coverage()
+        assert 0.6 < folded < 0.9 * flat
+        # the rendered surface is the cloth's top: a single layer 2 radii up, the flap 4
+        _, depth = w.render(w.top_pose())
+        z = FLEX.camera_height - depth[depth > 0]
+        assert np.percentile(z, 5) == pytest.approx(0.0, abs=1e-3)  # the table
+        assert (np.abs(z - 4 * r) < 1e-3).sum() > 1000
+        mid = far[np.abs(x[far, 1] - np.median(x[line["flap_nodes"], 1])) < 0.06]
+        pick = x[mid[np.argmin(x[mid, 0])]]  # the middle of the flap's free edge
+        held = w.grasp_top(pick)
+        assert len(held) and np.isin(held, line["flap_nodes"]).all()  # the top layer only
+        place = np.array([2 * line["line_offset_m"] - pick[0], pick[1]])
+        lower = np.setdiff1d(np.flatnonzero(x[:, 0] < line["line_offset_m"] - 0.1), line["flap_nodes"])
+        w.unfold_action(pick, place, "trapezoidal")
+        moved = np.linalg.norm(w.nodes()[lower, :2] - x[lower, :2], axis=1)
+        assert np.median(moved) < 0.01  # the lower layer stays
+        assert w.coverage() > folded + 0.02
+
+
+def test_a_mujoco_trial_gives_the_same_row_twice():
+    spec = TrialSpec("skirt", 1, "colour", "ours", 0, 1)
+    a, b = (dict(r) for r in pool_map(run_one, [(spec, FLEX, False, "trapezoidal", 1)] * 2, 2))
+    for r in (a, b):
+        r.pop("seconds")
+    assert a == b and not a["error"]
 
 
 def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them():
@@ -138,7 +181,7 @@ def test_a_trial_stops_only_on_the_plan_s_decision_never_on_the_true_coverage(mo
         res.coverage_after.append(world.cov)
         return True
 
-    monkeypatch.setattr(trials, "UnfoldWorld", World)
+    monkeypatch.setattr(trials, "make_world", World)
     monkeypatch.setattr(trials, "observe", lambda *a: (Plan(), np.eye(4), {}))
     monkeypatch.setattr(trials, "_judge_first", lambda *a: None)
     monkeypatch.setattr(trials, "judge_pick_place", lambda *a: None)

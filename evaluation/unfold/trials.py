@@ -25,7 +25,7 @@ from pipelines.unfold import METHODS, UnfoldPlan, plan_unfold, plan_unfold_cloud
 from pipelines.unfold.pick_place import RULES
 from pipelines.unfold.plan import CLUSTERINGS
 from synth.replay.garments import CATEGORIES, draw_garment
-from synth.replay.unfold import SceneConfig, UnfoldWorld
+from synth.replay.unfold import SceneConfig, UnfoldWorld, make_world
 from synth.world import PhysicsFailure
 
 
@@ -230,7 +230,7 @@ def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float 
     t0 = time.perf_counter()
     phase = "setup"
     try:
-        with UnfoldWorld(garment, scene) as w:
+        with make_world(garment, scene) as w:
             w.settle(0.3)
             res.coverage_flat = w.coverage()
             lines = [w.fold(float(rng.uniform(0, 360)), float(rng.uniform(0.25, 0.45))) for _ in range(spec.folds)]

@@ -62,6 +62,41 @@ class SceneConfig:
     table_colour: tuple[int, int, int] = (235, 235, 230)
     table_half_extents: tuple[float, float] = (1.0, 0.8)
     max_coordinate: float = 3.0
+    # the cloth model: "pybullet" (the mass-spring cloth above) or "mujoco" (`synth.flex`: edge
+    # constraints, shell bending, vertex spheres of flex_radius; dt, stiffness, bending, damping
+    # and collision_margin above are then unused, friction is the cloth's)
+    engine: str = "pybullet"
+    flex_dt: float = 0.002
+    flex_radius: float = 0.002  # m: a fold lies two radii thick
+    flex_young: float = 5e3  # Pa, bending (shell thickness 1 mm)
+    flex_iterations: int = 10
+
+    def __post_init__(self):
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {self.engine!r}")
+
+    @property
+    def thickness(self) -> float:
+        """m: how high one layer's mid-surface rests above what it lies on (the contact's
+        thickness: PyBullet's collision margin, MuJoCo's vertex radius)."""
+        return self.flex_radius if self.engine == "mujoco" else self.collision_margin
+
+    @property
+    def step_dt(self) -> float:
+        return self.flex_dt if self.engine == "mujoco" else self.dt
+
+
+ENGINES = ("pybullet", "mujoco")
+
+
+def _fold_record(normal_deg: float, flap: float, line_s: float, held: np.ndarray) -> dict:
+    return {"normal_deg": float(normal_deg), "flap": float(flap), "line_offset_m": float(line_s), "held_nodes": int(len(held)),
+            "flap_nodes": held}  # fmt: skip
+
+
+def make_world(garment: Garment, cfg: SceneConfig = SceneConfig()) -> UnfoldWorld:
+    """The unfolding world of ``cfg.engine``."""
+    return FlexUnfoldWorld(garment, cfg) if cfg.engine == "mujoco" else UnfoldWorld(garment, cfg)
 
 
 class UnfoldWorld(ClothWorld):
@@ -127,7 +162,7 @@ class UnfoldWorld(ClothWorld):
             raise PhysicsFailure("through_table", f"cloth passed through the table (min z {x[:, 2].min():.3f} m)")
 
     def settle(self, seconds: float | None = None) -> None:
-        self.step(int(round((self.cfg.settle_s if seconds is None else seconds) / self.cfg.dt)))
+        self.step(int(round((self.cfg.settle_s if seconds is None else seconds) / self.cfg.step_dt)))
 
     # -- manipulation ----------------------------------------------------------------------
     def move(self, held: np.ndarray, path: np.ndarray) -> float:
@@ -168,7 +203,7 @@ class UnfoldWorld(ClothWorld):
         if not near.any():
             return np.array([int(np.argmin(d))])
         ztop = x[near, 2].max()
-        return np.flatnonzero(near & (x[:, 2] >= ztop - 1.5 * self.cfg.collision_margin))
+        return np.flatnonzero(near & (x[:, 2] >= ztop - 1.5 * self.cfg.thickness))
 
     def fold(self, normal_deg: float, flap: float, duration: float = 2.0) -> dict:
         """Scripted fold (a person's, before a trial): the line at ``normal_deg`` whose flap
@@ -179,7 +214,7 @@ class UnfoldWorld(ClothWorld):
         only (one or a few nodes, a corner) piled it up in a crumpled heap here, as did lowering
         it straight down. Returns the fold line (world x, y: ``normal`` . p = ``line_offset_m``)
         and what was held (``flap_nodes``: the node indices turned over)."""
-        pb, c, cfg = self.pb, self.cid, self.cfg
+        cfg = self.cfg
         x = self.nodes()
         nrm = np.array([np.cos(np.radians(normal_deg)), np.sin(np.radians(normal_deg))])
         s = x[:, :2] @ nrm
@@ -193,8 +228,12 @@ class UnfoldWorld(ClothWorld):
         # the turn maps height z to 2 h - z: with the hinge h above every node, the mirrored flap
         # lands above all the cloth (a hinge 2 margins above the table sent a flap that already
         # held raised cloth through the table in 53 of 85 two-fold trials)
-        h = max(cfg.hinge_height * cfg.collision_margin, float(x[:, 2].max()) + cfg.hinge_height * cfg.collision_margin)
+        h = max(cfg.hinge_height * cfg.thickness, float(x[:, 2].max()) + cfg.hinge_height * cfg.thickness)
         hinge = np.r_[centre[:2] - (centre[:2] @ nrm - line_s) * nrm, h]
+        return self._turn(held, hinge, axis, duration, normal_deg, flap, line_s)
+
+    def _turn(self, held, hinge, axis, duration, normal_deg, flap, line_s) -> dict:
+        pb, c, cfg = self.pb, self.cid, self.cfg
         # heavy, with a large inertia: the anchors' pull must not spin it between velocity resets
         shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=0.3, physicsClientId=c)
         body = pb.createMultiBody(20.0, shape, -1, basePosition=hinge.tolist(), physicsClientId=c)
@@ -214,8 +253,7 @@ class UnfoldWorld(ClothWorld):
         pb.removeBody(body, physicsClientId=c)
         self.check()
         self.settle()
-        return {"normal_deg": float(normal_deg), "flap": float(flap), "line_offset_m": float(line_s), "held_nodes": int(len(held)),
-                "flap_nodes": held}
+        return _fold_record(normal_deg, flap, line_s, held)
 
     def unfold_action(self, pick: np.ndarray, place: np.ndarray, path_type: str = "circular") -> dict:
         """The robot's action: grasp the top layer at ``pick``, move along the chosen path
@@ -319,3 +357,111 @@ class UnfoldWorld(ClothWorld):
             pts = backproject(depth, intr)[depth > 0]
             clouds.append(pts @ pose[:3, :3].T + pose[:3, 3])
         return np.concatenate(clouds).astype(np.float64)
+
+
+def vertex_normals(x: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """(V, 3) unit normals of a triangle mesh's vertices (area-weighted face normals; faces
+    counter-clockwise seen from their front)."""
+    f = np.cross(x[tris[:, 1]] - x[tris[:, 0]], x[tris[:, 2]] - x[tris[:, 0]])
+    n = np.zeros_like(x)
+    for k in range(3):
+        np.add.at(n, tris[:, k], f)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def _rotate(p: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """Points (N, 3) rotated by ``angle`` rad about the unit ``axis`` through the origin (Rodrigues)."""
+    k = axis / np.linalg.norm(axis)
+    c, s = np.cos(angle), np.sin(angle)
+    return p * c + np.cross(k, p) * s + np.outer(p @ k, k) * (1 - c)
+
+
+class FlexUnfoldWorld(UnfoldWorld):
+    """The unfolding scene with the garment as MuJoCo flex cloth (`synth.flex.FlexCloth`, on a
+    table plane at z = 0 with the table's friction; the table is unbounded for the cloth, a
+    departure from the 2 x 1.6 m box that no trial reaches the edge of). PyBullet keeps the
+    table and renders: before each render the garment is drawn as a rigid mesh of the flex's
+    current vertices (both faces). Grasps are kinematic: held vertices follow the gripper's
+    path exactly (PyBullet's anchors to a velocity-driven body track it to within a few mm)."""
+
+    def __init__(self, garment: Garment, cfg: SceneConfig = SceneConfig()):
+        from synth.flex import FlexCloth, FlexConfig
+
+        if cfg.engine != "mujoco":
+            raise ValueError(f"FlexUnfoldWorld needs engine 'mujoco', got {cfg.engine!r}")
+        ClothWorld.__init__(self, cfg, "laundrylab-unfold-")
+        pb, c, self.garment = self.pb, self.cid, garment
+        hx, hy = cfg.table_half_extents
+        rgba = [v / 255 for v in cfg.table_colour] + [1]
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.02], rgbaColor=rgba, physicsClientId=c)
+        self.table = pb.createMultiBody(0, -1, vis, basePosition=[0, 0, -0.02], physicsClientId=c)
+        fc = FlexConfig(dt=cfg.flex_dt, iterations=cfg.flex_iterations, young=cfg.flex_young, radius=cfg.flex_radius,
+                        friction=cfg.friction, self_collision=cfg.self_collision)  # fmt: skip
+        table = (f'<geom name="table" type="plane" size="{hx:g} {hy:g} 0.01" condim="3" priority="1" '
+                 f'friction="{cfg.table_friction:g} 0.005 0.0001"/>')  # fmt: skip
+        rest = np.c_[garment.vertices, np.full(len(garment.vertices), cfg.flex_radius)]
+        self.flex = FlexCloth(rest, garment.triangles, cfg.mass_per_m2 * garment.area, fc, scene=table)
+        self.triangles = garment.triangles
+        self.cloth = -1  # the render proxy's PyBullet body (rebuilt per render)
+        self._drawn_at = None
+
+    def nodes(self) -> np.ndarray:
+        return self.flex.nodes()
+
+    def step(self, n: int) -> None:
+        self.flex.step(n)
+        self.time = self.flex.time
+        self.check()
+
+    def _follow(self, held: np.ndarray, targets_at, duration: float, segments: int) -> None:
+        """Held vertices through ``targets_at(u)`` (k, 3) for u in (0, 1], in ``segments`` equal
+        straight pieces over ``duration`` s."""
+        self.flex.hold(held)
+        for k in range(1, segments + 1):
+            self.flex.drive(targets_at(k / segments), duration / segments)
+            self.check()
+        self.time = self.flex.time
+
+    def move(self, held: np.ndarray, path: np.ndarray) -> float:
+        cfg = self.cfg
+        start = self.nodes()[held]
+        n = max(int(np.ceil(paths.length(path) / (cfg.speed * cfg.flex_dt))), 2)
+        segments = max(2, n // 10)  # a piece every 10 steps (20 ms at 2 ms)
+        pts = paths.resample(path, segments + 1)
+        self._follow(held, lambda u: start + (pts[int(round(u * segments))] - pts[0]), n * cfg.flex_dt, segments)
+        self.step(int(round(0.1 / cfg.flex_dt)))
+        self.flex.release()
+        self.settle()
+        return 0.0
+
+    def _turn(self, held, hinge, axis, duration, normal_deg, flap, line_s) -> dict:
+        p0 = self.nodes()[held] - hinge
+        # turns +nrm over towards -nrm through +z, as the PyBullet scene's omega = -(pi / T) axis
+        self._follow(held, lambda u: hinge + _rotate(p0, axis, -np.pi * u), duration, 40)
+        self.flex.release()
+        self.settle()
+        return _fold_record(normal_deg, flap, line_s, held)
+
+    def render_raw(self, world_from_camera: np.ndarray, segmentation: bool = False):
+        self._draw()
+        return super().render_raw(world_from_camera, segmentation)
+
+    def _draw(self) -> None:
+        """Redraw the garment's render proxy when the cloth moved since the last render."""
+        pb, c = self.pb, self.cid
+        if self._drawn_at == self.flex.time and self.cloth >= 0:
+            return
+        if self.cloth >= 0:
+            pb.removeBody(self.cloth, physicsClientId=c)
+        x = self.nodes()
+        tris = self.triangles
+        n = vertex_normals(x, tris)
+        r = self.cfg.flex_radius
+        # a cloth of thickness 2 r: the front faces r along the normal, the back faces r against it
+        verts = np.r_[x + r * n, x - r * n]
+        idx = np.r_[tris, tris[:, ::-1] + len(x)]
+        rgba = [v / 255 for v in self.garment.colour] + [1]
+        vis = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=idx.ravel().tolist(), rgbaColor=rgba,
+                                   physicsClientId=c)  # fmt: skip
+        self.cloth = pb.createMultiBody(0, -1, vis, physicsClientId=c)
+        self._drawn_at = self.flex.time
