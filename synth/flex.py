@@ -52,6 +52,38 @@ class FlexConfig:
     condim: int = 1
 
 
+ENGINES = ("pybullet", "mujoco")
+
+
+@dataclass(frozen=True)
+class EngineChoice:
+    """The cloth model of a replay scene: ``engine`` "pybullet" (PyBullet's mass-spring cloth,
+    the scene's own physics fields) or "mujoco" (`FlexCloth`, with the ``flex_*`` fields below;
+    the scene's PyBullet cloth fields are then unused, its frictions are kept)."""
+
+    engine: str = "pybullet"
+    flex_dt: float = 0.002  # s
+    flex_radius: float = 0.002  # m: a layer is two radii thick
+    flex_young: float = 5e3  # Pa, bending (shell thickness 1 mm)
+    flex_iterations: int = 10
+
+    def __post_init__(self):
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {self.engine!r}")
+
+    @property
+    def thickness(self) -> float:
+        """m: how high one layer's mid-surface rests above what it lies on (the contact's
+        thickness): MuJoCo's vertex radius, or PyBullet's collision margin (a field of the scene
+        config that derives from this class)."""
+        return self.flex_radius if self.engine == "mujoco" else self.collision_margin
+
+    def flex_config(self, friction: float, self_collision: bool = True) -> FlexConfig:
+        """The cloth's `FlexConfig`: contacts as stiff as the step allows (time constant 2 dt)."""
+        return FlexConfig(dt=self.flex_dt, iterations=self.flex_iterations, young=self.flex_young, radius=self.flex_radius,
+                          friction=friction, self_collision=self_collision, solref=(2 * self.flex_dt, 1.0))  # fmt: skip
+
+
 class FlexCloth:
     """One cloth in a fresh MuJoCo model.
 

@@ -19,6 +19,16 @@ import numpy as np
 from pipelines.geometry import Intrinsics, linearize_depth, opengl_projection_matrix, opengl_view_matrix
 
 
+def vertex_normals(x: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """(V, 3) unit normals of a triangle mesh's vertices (area-weighted face normals; faces
+    counter-clockwise seen from their front)."""
+    f = np.cross(x[tris[:, 1]] - x[tris[:, 0]], x[tris[:, 2]] - x[tris[:, 0]])
+    n = np.zeros_like(x)
+    for k in range(3):
+        np.add.at(n, tris[:, k], f)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
 class PhysicsFailure(RuntimeError):
     """The simulation left the physically plausible set; ``reason`` is a short tag
     (``explosion``, ``nan``, ``below_floor``, ``through_board``, ...)."""
@@ -78,6 +88,22 @@ class ClothWorld(World):
         w, h = self.cfg.image_size
         f = (h / 2) / np.tan(np.radians(self.cfg.fov_deg) / 2)
         return Intrinsics(f, f, w / 2, h / 2, w, h)
+
+    def draw_proxy(self, x: np.ndarray, triangles: np.ndarray, half_thickness: float, rgb, old: int = -1) -> int:
+        """Draw a cloth simulated elsewhere (MuJoCo) as a rigid PyBullet mesh of its vertices
+        ``x`` (V, 3) m and ``triangles``, a shell of thickness 2 ``half_thickness`` (front faces
+        that far along the vertex normals, back faces against them), colour ``rgb`` (0-255);
+        removes body ``old`` first. Returns the new body id (what the segmentation mask shows)."""
+        pb, c = self.pb, self.cid
+        if old >= 0:
+            pb.removeBody(old, physicsClientId=c)
+        n = vertex_normals(x, triangles)
+        verts = np.r_[x + half_thickness * n, x - half_thickness * n]
+        idx = np.r_[triangles, triangles[:, ::-1] + len(x)]
+        rgba = [v / 255 for v in rgb] + [1]
+        vis = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=idx.ravel().tolist(), rgbaColor=rgba,
+                                   physicsClientId=c)  # fmt: skip
+        return pb.createMultiBody(0, -1, vis, physicsClientId=c)
 
     def render_raw(self, world_from_camera: np.ndarray, segmentation: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """RGB (H, W, 3) uint8, noise-free depth (H, W) float64 m along the optical axis (0 where

@@ -64,6 +64,44 @@ def test_the_wrist_sensor_reads_what_the_iron_presses_with(world):
     assert np.abs(world.iron_force()).max() < 0.5  # in free air: the sole's weight is compensated
 
 
+@pytest.fixture(scope="module")
+def flex_world():
+    import dataclasses
+
+    from synth.replay.iron import make_world
+
+    cfg = dataclasses.replace(IroningSceneConfig(), engine="mujoco", flex_edge=0.04)
+    w = make_world(draw_trial(np.random.default_rng(1), 1, cfg), cfg)
+    w.settle(0.3)
+    yield w
+    w.close()
+
+
+def test_the_mujoco_garment_rests_on_the_board_and_its_scan_is_the_cloth_s_top(flex_world):
+    w, cfg = flex_world, flex_world.cfg
+    x = w.nodes()
+    assert x[:, 2].min() > cfg.board_height and w.off_board_share() == 0.0
+    assert 0.0 < w.wrinkle_height() < 0.03  # the ridge is there (it sags: 5 kPa bending), nothing exploded
+    scan = w.scan(np.random.default_rng(0))
+    assert 20_000 < scan.garment.sum() < 80_000
+    assert np.all(scan.height[scan.wrinkle] > cfg.surface_height + cfg.gt_height)
+    # the flat garment's rendered top: one layer's thickness (2 radii) above the board
+    assert np.median(scan.height[scan.garment]) == pytest.approx(2 * cfg.flex_radius, abs=0.001)
+
+
+def test_the_mujoco_iron_senses_what_it_presses_with(flex_world):
+    w, cfg = flex_world, flex_world.cfg
+    target = np.array([0.35, 0.0, cfg.board_height])  # the bare nose
+    w.teleport(target + [0, 0, cfg.sole_half_extents[2] + 0.002] - w.park)
+    w.command = target + [0, 0, cfg.sole_half_extents[2] - 10.0 / cfg.arm_stiffness_z] - w.park
+    w.step(int(0.3 / cfg.flex_dt))
+    assert w.iron_force()[2] == pytest.approx(-10.0, abs=1.0) and w.sole_on_board()
+    assert w.iron_position()[2] == pytest.approx(cfg.board_height, abs=0.003)
+    w.teleport(w.PARK)
+    w.step(int(0.05 / cfg.flex_dt))
+    assert np.abs(w.iron_force()).max() == 0.0 and not w.sole_on_board()
+
+
 def test_the_board_outline_is_convex_with_a_nose():
     cfg = IroningSceneConfig()
     w = IroningWorld.__new__(IroningWorld)

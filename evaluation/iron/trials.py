@@ -37,7 +37,7 @@ from evaluation.iron.config import BAND_GRID, FOOTPRINT_LIMIT, RSD_GRID, RSD_THR
 from pipelines.iron import ControllerConfig, IroningController, plan_ironing, rsd, wild
 from pipelines.iron.path import BAND, wrinkle_mask
 from pipelines.iron.plan import board_frame_points
-from synth.replay.iron import IroningSceneConfig, IroningWorld, draw_trial
+from synth.replay.iron import IroningSceneConfig, IroningWorld, draw_trial, make_world
 from synth.world import PhysicsFailure
 
 
@@ -72,11 +72,12 @@ def specs(perception: int, calibration: int, ironing: int, seed: int, bands=("th
     return out + [IronSpec("flat", 0, 0, seed)]
 
 
-def world_for(spec: IronSpec, scene: IroningSceneConfig, world_cls: type = IroningWorld) -> tuple[IroningWorld, np.random.Generator]:
-    """The trial's settled world and the generator of its sensor noise (both from its seed);
-    ``world_cls`` a subclass of `IroningWorld` (a probe's, say)."""
+def world_for(spec: IronSpec, scene: IroningSceneConfig, world_cls: type | None = None) -> tuple[IroningWorld, np.random.Generator]:
+    """The trial's settled world (of ``scene.engine``, or ``world_cls``, a probe's subclass) and
+    the generator of its sensor noise (both from its seed)."""
     rng = np.random.default_rng([spec.seed, SEED_OFFSET[spec.kind] + spec.index])
-    world = world_cls(draw_trial(rng, spec.wrinkles, scene), scene)
+    trial = draw_trial(rng, spec.wrinkles, scene)
+    world = world_cls(trial, scene) if world_cls is not None else make_world(trial, scene)
     world.settle()
     return world, rng
 

@@ -38,12 +38,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipelines.geometry import backproject, look_at_pose
+from synth.flex import EngineChoice
 from synth.replay.garments import hsv_to_rgb, mesh_outline
 from synth.world import ClothWorld, PhysicsFailure
 
 
 @dataclass(frozen=True)
-class IroningSceneConfig:
+class IroningSceneConfig(EngineChoice):
     """Physics, geometry and sensing of the ironing scene (SI units)."""
 
     dt: float = 1.0 / 480.0
@@ -99,6 +100,16 @@ class IroningSceneConfig:
     depth_noise: float = 0.001
     voxel: float = 0.0025  # m, fusion resolution (the stand-in for the thesis's Kinect Fusion)
     max_coordinate: float = 5.0
+    flex_edge: float = 0.025  # m, the garment mesh's edge with engine "mujoco" (max_edge is PyBullet's)
+    # with "mujoco": at 2 ms the approaching sole drove a vertex 3.8 cm into the board (trial
+    # ironing/0); at 1 ms (contact time constant 2 ms) the same pass runs clean
+    flex_dt: float = 0.001
+
+    @property
+    def surface_height(self) -> float:
+        """m: the rendered top of the flat garment above the board: PyBullet renders the nodes'
+        mid-surface, the MuJoCo proxy a shell one radius above it."""
+        return 2 * self.flex_radius if self.engine == "mujoco" else self.collision_margin
 
 
 @dataclass(frozen=True)
@@ -225,14 +236,21 @@ class IroningWorld(ClothWorld):
         obj.write_text(text + "".join(f"f {a + 1} {b + 1} {d + 1}\n" for a, b, d in faces))
         return obj
 
+    def _panel(self, edge: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The trial's panel meshed at ``edge`` m: (V, 2) vertices and (T, 3) triangles in the
+        garment frame, and (V,) m the wrinkles' heights of its rest shape."""
+        w, length = self.trial.width, self.trial.length
+        poly = np.array([[-w / 2, -length / 2], [w / 2, -length / 2], [w / 2, length / 2], [-w / 2, length / 2]])
+        v2, tris = mesh_outline(poly, edge)
+        z = np.zeros(len(v2))
+        for wr in self.trial.wrinkles:
+            z = np.maximum(z, wr.profile(v2, self.cfg.taper))
+        return v2, tris, z
+
     def _build_garment(self) -> None:
         pb, c, cfg, t = self.pb, self.cid, self.cfg, self.trial
         w, length = t.width, t.length
-        poly = np.array([[-w / 2, -length / 2], [w / 2, -length / 2], [w / 2, length / 2], [-w / 2, length / 2]])
-        v2, tris = mesh_outline(poly, cfg.max_edge)
-        z = np.zeros(len(v2))
-        for wr in t.wrinkles:
-            z = np.maximum(z, wr.profile(v2, cfg.taper))
+        v2, tris, z = self._panel(cfg.max_edge)
         self.rest = np.c_[v2, z]
         base = cfg.board_height + 1.05 * cfg.collision_margin
         obj = self.tmp / "garment.obj"
@@ -354,7 +372,7 @@ class IroningWorld(ClothWorld):
 
     def wrinkle_height(self) -> float:
         """m: the highest garment node above the flat garment (board top + collision margin)."""
-        return float(self.nodes()[:, 2].max() - self.cfg.board_height - self.cfg.collision_margin)
+        return float(self.nodes()[:, 2].max() - self.cfg.board_height - self.cfg.thickness)
 
     # -- ironing -------------------------------------------------------------------------------
     def iron_path(self, controller) -> dict:
@@ -362,10 +380,10 @@ class IroningWorld(ClothWorld):
         ``control_hz`` until it is done or ``iron_timeout_s``: each period the controller reads
         the sole's position and the sensed force and returns a displacement of the commanded
         pose. Returns the force log and how often the sole went through the cloth to the board."""
-        pb, c, cfg = self.pb, self.cid, self.cfg
-        n_sub = max(1, int(round(1.0 / (cfg.control_hz * cfg.iron_dt))))
-        period = n_sub * cfg.iron_dt
-        pb.setTimeStep(cfg.iron_dt, physicsClientId=c)
+        cfg = self.cfg
+        dt = self._begin_pass()
+        n_sub = max(1, int(round(1.0 / (cfg.control_hz * dt))))
+        period = n_sub * dt
         start = np.asarray(controller.waypoints[0], float) + [0, 0, controller.config.approach_height]
         self.teleport(start + [0, 0, cfg.sole_half_extents[2]] - self.park)
         forces, board_touch, periods, deepest = [], 0, 0, -np.inf
@@ -374,14 +392,14 @@ class IroningWorld(ClothWorld):
             f = self.iron_force()
             d = controller.step(self.iron_position(), f, period)
             self.command = self.command + d
-            self.step(n_sub, cfg.iron_dt)
+            self.step(n_sub, dt)
             periods += 1
             if controller.phase == "follow":
                 forces.append(float(f[2]))
-                board_touch += bool(pb.getContactPoints(self.iron, self.board, physicsClientId=c))
+                board_touch += self.sole_on_board()
                 deepest = max(deepest, self.depth_into_board)  # recorded by the step's check
         self.teleport(self.PARK)
-        pb.setTimeStep(cfg.dt, physicsClientId=c)
+        self._end_pass()
         fz = np.asarray(forces)
         return {
             "periods": periods,
@@ -393,6 +411,18 @@ class IroningWorld(ClothWorld):
             "deepest_node_below_top_m": deepest if np.isfinite(deepest) else None,  # > 0: pressed into the board
             "sim_s": float(periods * period),
         }
+
+    def _begin_pass(self) -> float:
+        """Switch to the iron's time step for a pass; returns it (s)."""
+        self.pb.setTimeStep(self.cfg.iron_dt, physicsClientId=self.cid)
+        return self.cfg.iron_dt
+
+    def _end_pass(self) -> None:
+        self.pb.setTimeStep(self.cfg.dt, physicsClientId=self.cid)
+
+    def sole_on_board(self) -> bool:
+        """Whether the sole touches the board (through or beside the cloth)."""
+        return bool(self.pb.getContactPoints(self.iron, self.board, physicsClientId=self.cid))
 
     # -- sensing -------------------------------------------------------------------------------
     def scan_poses(self) -> list[np.ndarray]:
@@ -433,8 +463,115 @@ class IroningWorld(ClothWorld):
         idx = np.flatnonzero(keep)[np.sort(first)]
         g = np.concatenate(garment)[idx]
         height = q[idx, 2] - cfg.board_height
-        wrinkle = g & (height > cfg.collision_margin + cfg.gt_height)
+        wrinkle = g & (height > cfg.surface_height + cfg.gt_height)
         return Scan(p[idx], np.concatenate(cols)[idx], g, wrinkle, height)
+
+
+def make_world(trial: IroningTrial, cfg: IroningSceneConfig = IroningSceneConfig()) -> IroningWorld:
+    """The ironing world of ``cfg.engine``."""
+    return FlexIroningWorld(trial, cfg) if cfg.engine == "mujoco" else IroningWorld(trial, cfg)
+
+
+class FlexIroningWorld(IroningWorld):
+    """The ironing scene with the garment as MuJoCo flex cloth (`synth.flex.FlexCloth`, meshed
+    at ``flex_edge``, the wrinkles in its rest shape as in the PyBullet scene) on the board's
+    convex hull (``board_collision_depth`` deep) above a floor plane, and the iron as a box on
+    three slide joints under the same emulated impedance arm (the carriages' masses as the x
+    and y joints' armature). The iron's force is the sum of its contact forces (on the cloth
+    and, through it, on the board), what a gravity- and inertia-compensated wrist sensor reads.
+    PyBullet keeps the floor, the board and its legs for rendering, the garment drawn as a
+    shell of the cloth's thickness before each render; the parked iron is out of every view
+    and not drawn."""
+
+    def __init__(self, trial: IroningTrial, cfg: IroningSceneConfig = IroningSceneConfig()):
+        from synth.flex import FlexCloth
+
+        if cfg.engine != "mujoco":
+            raise ValueError(f"FlexIroningWorld needs engine 'mujoco', got {cfg.engine!r}")
+        ClothWorld.__init__(self, cfg, "laundrylab-iron-")
+        pb, c, self.trial = self.pb, self.cid, trial
+        floor_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[3, 3, 0.05], rgbaColor=_rgba(cfg.floor_colour), physicsClientId=c)
+        self.floor = pb.createMultiBody(0, -1, floor_vis, basePosition=[0, 0, -0.05], physicsClientId=c)
+        self._build_board()  # PyBullet's board and legs: drawn, never stepped
+        w, length = trial.width, trial.length
+        v2, tris, z = self._panel(cfg.flex_edge)
+        self.rest, self.triangles = np.c_[v2, z], tris
+        rest = np.c_[v2[:, 0] + cfg.garment_x, v2[:, 1], cfg.board_height + cfg.flex_radius + z]
+        self.park = np.array([cfg.garment_x, 0.0, cfg.board_height + 0.12])
+        self.carriage = 0.2
+        hx, hy, hz = cfg.sole_half_extents
+        poly = self.board_outline()
+        top, bottom = cfg.board_height, cfg.board_height - cfg.board_collision_depth
+        hull = " ".join(f"{x:.6f} {y:.6f} {zz:.6f}" for zz in (top, bottom) for x, y in poly)
+        assets = f'<mesh name="board" vertex="{hull}"/>'
+        scene = (
+            '<geom name="floor" type="plane" size="3 3 0.1" condim="3"/>'
+            f'<geom name="board" type="mesh" mesh="board" condim="3" priority="1" friction="{cfg.board_friction:g} 0.005 0.0001"/>'
+            f'<body name="iron" pos="{self.park[0]:g} {self.park[1]:g} {self.park[2]:g}">'
+            f'<joint name="ix" type="slide" axis="1 0 0" armature="{2 * self.carriage:g}"/>'
+            f'<joint name="iy" type="slide" axis="0 1 0" armature="{self.carriage:g}"/>'
+            '<joint name="iz" type="slide" axis="0 0 1"/>'
+            f'<geom name="sole" type="box" size="{hx:g} {hy:g} {hz:g}" mass="{cfg.iron_mass + self.carriage:g}" priority="1" '
+            f'condim="3" friction="{cfg.sole_friction:g} 0.005 0.0001"/></body>'
+        )  # fmt: skip
+        self.flex = FlexCloth(rest, tris, cfg.mass_per_m2 * w * length, cfg.flex_config(cfg.friction, self_collision=False),
+                              scene=scene, assets=assets)  # fmt: skip
+        if self.flex.model.jnt_qposadr[0] != 0 or self.flex.model.njnt < 3:
+            raise RuntimeError("the iron's joints are not the model's first three")
+        self.sole_geom, self.board_geom = self.flex.geom_id("sole"), self.flex.geom_id("board")
+        self.cloth = -1
+        self._drawn_at = None
+        self.teleport(self.PARK)
+
+    # -- state -----------------------------------------------------------------------------------
+    def nodes(self) -> np.ndarray:
+        return self.flex.nodes()
+
+    def teleport(self, q: np.ndarray) -> None:
+        d = self.flex.data
+        d.qpos[:3] = q
+        d.qvel[:3] = 0.0
+        self.flex.forward()
+        self.command = np.asarray(q, float).copy()
+
+    def iron_position(self) -> np.ndarray:
+        return self.park + self.flex.data.qpos[:3] - [0, 0, self.cfg.sole_half_extents[2]]
+
+    def iron_force(self) -> np.ndarray:
+        return self.flex.contact_force(self.sole_geom)
+
+    def _arm_step(self) -> None:
+        cfg, d = self.cfg, self.flex.data
+        q, qd = d.qpos[:3].copy(), d.qvel[:3].copy()
+        k = np.array([cfg.arm_stiffness_xy, cfg.arm_stiffness_xy, cfg.arm_stiffness_z])
+        m = np.array([3, 2, 1]) * self.carriage + cfg.iron_mass
+        f = k * (self.command - q) - 2 * np.sqrt(k * m) * qd
+        f[2] += (self.carriage + cfg.iron_mass) * 9.81
+        d.qfrc_applied[:3] = f
+
+    def step(self, n: int, dt: float | None = None) -> None:
+        self.flex.step(n, before=self._arm_step)
+        self.time = self.flex.time
+        self.check()
+
+    def settle(self, seconds: float | None = None) -> None:
+        self.step(int(round((self.cfg.settle_s if seconds is None else seconds) / self.cfg.flex_dt)))
+
+    def _begin_pass(self) -> float:
+        return self.cfg.flex_dt
+
+    def _end_pass(self) -> None:
+        pass
+
+    def sole_on_board(self) -> bool:
+        return self.flex.touching(self.sole_geom, self.board_geom)
+
+    # -- sensing ---------------------------------------------------------------------------------
+    def render_raw(self, world_from_camera: np.ndarray, segmentation: bool = False):
+        if self._drawn_at != self.flex.time or self.cloth < 0:
+            self.cloth = self.draw_proxy(self.nodes(), self.triangles, self.cfg.flex_radius, self.trial.colour, self.cloth)
+            self._drawn_at = self.flex.time
+        return super().render_raw(world_from_camera, segmentation)
 
 
 def _rgba(rgb) -> list[float]:

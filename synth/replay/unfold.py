@@ -25,12 +25,13 @@ import numpy as np
 
 from pipelines import paths
 from pipelines.geometry import backproject, look_at_pose
+from synth.flex import EngineChoice
 from synth.replay.garments import Garment
 from synth.world import ClothWorld, PhysicsFailure
 
 
 @dataclass(frozen=True)
-class SceneConfig:
+class SceneConfig(EngineChoice):
     """Physics and sensing of the unfolding scene. Mass-spring cloth as in the strip scene
     (stiffness x dt^2 / node mass stays near 2: 1/480 s, see the strip scene's findings)."""
 
@@ -62,31 +63,9 @@ class SceneConfig:
     table_colour: tuple[int, int, int] = (235, 235, 230)
     table_half_extents: tuple[float, float] = (1.0, 0.8)
     max_coordinate: float = 3.0
-    # the cloth model: "pybullet" (the mass-spring cloth above) or "mujoco" (`synth.flex`: edge
-    # constraints, shell bending, vertex spheres of flex_radius; dt, stiffness, bending, damping
-    # and collision_margin above are then unused, friction is the cloth's)
-    engine: str = "pybullet"
-    flex_dt: float = 0.002
-    flex_radius: float = 0.002  # m: a fold lies two radii thick
-    flex_young: float = 5e3  # Pa, bending (shell thickness 1 mm)
-    flex_iterations: int = 10
-
-    def __post_init__(self):
-        if self.engine not in ENGINES:
-            raise ValueError(f"engine must be one of {ENGINES}, got {self.engine!r}")
-
-    @property
-    def thickness(self) -> float:
-        """m: how high one layer's mid-surface rests above what it lies on (the contact's
-        thickness: PyBullet's collision margin, MuJoCo's vertex radius)."""
-        return self.flex_radius if self.engine == "mujoco" else self.collision_margin
-
     @property
     def step_dt(self) -> float:
         return self.flex_dt if self.engine == "mujoco" else self.dt
-
-
-ENGINES = ("pybullet", "mujoco")
 
 
 def _fold_record(normal_deg: float, flap: float, line_s: float, held: np.ndarray) -> dict:
@@ -359,16 +338,6 @@ class UnfoldWorld(ClothWorld):
         return np.concatenate(clouds).astype(np.float64)
 
 
-def vertex_normals(x: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    """(V, 3) unit normals of a triangle mesh's vertices (area-weighted face normals; faces
-    counter-clockwise seen from their front)."""
-    f = np.cross(x[tris[:, 1]] - x[tris[:, 0]], x[tris[:, 2]] - x[tris[:, 0]])
-    n = np.zeros_like(x)
-    for k in range(3):
-        np.add.at(n, tris[:, k], f)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-
-
 def _rotate(p: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     """Points (N, 3) rotated by ``angle`` rad about the unit ``axis`` through the origin (Rodrigues)."""
     k = axis / np.linalg.norm(axis)
@@ -385,7 +354,7 @@ class FlexUnfoldWorld(UnfoldWorld):
     path exactly (PyBullet's anchors to a velocity-driven body track it to within a few mm)."""
 
     def __init__(self, garment: Garment, cfg: SceneConfig = SceneConfig()):
-        from synth.flex import FlexCloth, FlexConfig
+        from synth.flex import FlexCloth
 
         if cfg.engine != "mujoco":
             raise ValueError(f"FlexUnfoldWorld needs engine 'mujoco', got {cfg.engine!r}")
@@ -395,8 +364,7 @@ class FlexUnfoldWorld(UnfoldWorld):
         rgba = [v / 255 for v in cfg.table_colour] + [1]
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.02], rgbaColor=rgba, physicsClientId=c)
         self.table = pb.createMultiBody(0, -1, vis, basePosition=[0, 0, -0.02], physicsClientId=c)
-        fc = FlexConfig(dt=cfg.flex_dt, iterations=cfg.flex_iterations, young=cfg.flex_young, radius=cfg.flex_radius,
-                        friction=cfg.friction, self_collision=cfg.self_collision)  # fmt: skip
+        fc = cfg.flex_config(cfg.friction, cfg.self_collision)
         table = (f'<geom name="table" type="plane" size="{hx:g} {hy:g} 0.01" condim="3" priority="1" '
                  f'friction="{cfg.table_friction:g} 0.005 0.0001"/>')  # fmt: skip
         rest = np.c_[garment.vertices, np.full(len(garment.vertices), cfg.flex_radius)]
@@ -448,20 +416,6 @@ class FlexUnfoldWorld(UnfoldWorld):
 
     def _draw(self) -> None:
         """Redraw the garment's render proxy when the cloth moved since the last render."""
-        pb, c = self.pb, self.cid
-        if self._drawn_at == self.flex.time and self.cloth >= 0:
-            return
-        if self.cloth >= 0:
-            pb.removeBody(self.cloth, physicsClientId=c)
-        x = self.nodes()
-        tris = self.triangles
-        n = vertex_normals(x, tris)
-        r = self.cfg.flex_radius
-        # a cloth of thickness 2 r: the front faces r along the normal, the back faces r against it
-        verts = np.r_[x + r * n, x - r * n]
-        idx = np.r_[tris, tris[:, ::-1] + len(x)]
-        rgba = [v / 255 for v in self.garment.colour] + [1]
-        vis = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=idx.ravel().tolist(), rgbaColor=rgba,
-                                   physicsClientId=c)  # fmt: skip
-        self.cloth = pb.createMultiBody(0, -1, vis, physicsClientId=c)
-        self._drawn_at = self.flex.time
+        if self._drawn_at != self.flex.time or self.cloth < 0:
+            self.cloth = self.draw_proxy(self.nodes(), self.triangles, self.cfg.flex_radius, self.garment.colour, self.cloth)
+            self._drawn_at = self.flex.time
