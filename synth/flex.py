@@ -53,6 +53,13 @@ class FlexConfig:
 
 
 ENGINES = ("pybullet", "mujoco")
+#: MuJoCo's last warning text (its warnings are also counted in ``MjData.warning``, which
+#: `FlexCloth.step` checks)
+LAST_WARNING: list[str] = []
+
+
+def _keep_warning(msg: str) -> None:
+    LAST_WARNING[:] = [msg]
 
 
 @dataclass(frozen=True)
@@ -153,6 +160,9 @@ class FlexCloth:
     def _compile(self, rest: np.ndarray):
         import mujoco
 
+        if mujoco.get_mju_user_warning() is None:  # MuJoCo would append its warnings to ./MUJOCO_LOG.TXT
+            mujoco.set_mju_user_warning(_keep_warning)
+
         m = mujoco.MjModel.from_xml_string(self.xml(rest))
         if m.nflex != 1 or m.flex_vertnum[0] != len(rest):
             raise RuntimeError(f"MuJoCo made {m.nflex} flexes / {m.flex_vertnum[:1]} vertices from {len(rest)} points")
@@ -215,7 +225,8 @@ class FlexCloth:
         if bad > self._bad_qacc:
             self._bad_qacc = bad
             dof = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].lastinfo)
-            raise PhysicsFailure("unstable", f"MuJoCo found a non-finite or huge acceleration (dof {dof}) and reset its state")
+            raise PhysicsFailure("unstable", f"MuJoCo found a non-finite or huge acceleration (dof {dof}) and reset its state "
+                                             f"at t = {self.time:.3f} s")  # fmt: skip
         x = self.nodes()
         if not np.isfinite(x).all():
             raise PhysicsFailure("nan", "the flex cloth's state became non-finite")
