@@ -301,20 +301,19 @@ class FlexCloth:
 
         m, d = self.model, self.data
         total = np.zeros(3)
+        if d.ncon == 0:
+            return total
+        g = d.contact.geom
+        frames = d.contact.frame
         f6 = np.zeros(6)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if con.geom[0] != geom and con.geom[1] != geom:
-                continue
-            mujoco.mj_contactForce(m, d, i, f6)
-            f = con.frame.reshape(3, 3).T @ f6[:3]  # contact frame -> world: the force on geom[1] from geom[0]
-            total += f if con.geom[0] == geom else -f
+        for i in np.flatnonzero((g[:, 0] == geom) | (g[:, 1] == geom)):
+            mujoco.mj_contactForce(m, d, int(i), f6)
+            f = frames[i].reshape(3, 3).T @ f6[:3]  # contact frame -> world: the force on geom[1] from geom[0]
+            total += f if g[i, 0] == geom else -f
         return total
 
     def touching(self, geom_a: int, geom_b: int) -> bool:
-        d = self.data
-        for i in range(d.ncon):
-            g = d.contact[i].geom
-            if (g[0] == geom_a and g[1] == geom_b) or (g[0] == geom_b and g[1] == geom_a):
-                return True
-        return False
+        g = self.data.contact.geom
+        if self.data.ncon == 0:
+            return False
+        return bool((((g[:, 0] == geom_a) & (g[:, 1] == geom_b)) | ((g[:, 0] == geom_b) & (g[:, 1] == geom_a))).any())

@@ -521,6 +521,7 @@ class FlexIroningWorld(IroningWorld):
         self.sole_geom, self.board_geom = self.flex.geom_id("sole"), self.flex.geom_id("board")
         self.cloth = -1
         self._drawn_at = None
+        self._force_sum, self._force_n = np.zeros(3), 0
         self.teleport(self.PARK)
 
     # -- state -----------------------------------------------------------------------------------
@@ -529,6 +530,7 @@ class FlexIroningWorld(IroningWorld):
 
     def teleport(self, q: np.ndarray) -> None:
         d = self.flex.data
+        self._force_sum, self._force_n = np.zeros(3), 0
         d.qpos[:3] = q
         d.qvel[:3] = 0.0
         self.flex.forward()
@@ -538,9 +540,20 @@ class FlexIroningWorld(IroningWorld):
         return self.park + self.flex.data.qpos[:3] - [0, 0, self.cfg.sole_half_extents[2]]
 
     def iron_force(self) -> np.ndarray:
-        return self.flex.contact_force(self.sole_geom)
+        """(3,) N: the sole's contact forces averaged over the steps since the last reading (a
+        force/torque sensor sampled every step and read, low-passed, once per control period;
+        one step's reading swings by +-150 N on the 0.1 g vertices), the current step's when
+        none were taken."""
+        if self._force_n == 0:
+            return self.flex.contact_force(self.sole_geom)
+        f = self._force_sum / self._force_n
+        self._force_sum, self._force_n = np.zeros(3), 0
+        return f
 
     def _arm_step(self) -> None:
+        if self.flex.time > 0:  # the contacts of the step just taken
+            self._force_sum = self._force_sum + self.flex.contact_force(self.sole_geom)
+            self._force_n += 1
         cfg, d = self.cfg, self.flex.data
         q, qd = d.qpos[:3].copy(), d.qvel[:3].copy()
         k = np.array([cfg.arm_stiffness_xy, cfg.arm_stiffness_xy, cfg.arm_stiffness_z])
