@@ -101,8 +101,8 @@ class IroningSceneConfig(EngineChoice):
     voxel: float = 0.0025  # m, fusion resolution (the stand-in for the thesis's Kinect Fusion)
     max_coordinate: float = 5.0
     flex_edge: float = 0.025  # m, the garment mesh's edge with engine "mujoco" (max_edge is PyBullet's)
-    # with "mujoco": at 2 ms the approaching sole drove a vertex 3.8 cm into the board (trial
-    # ironing/0); at 1 ms (contact time constant 2 ms) the same pass runs clean
+    # with "mujoco": at 2 ms the first pass of ironing trial 0 drove a vertex 9 cm into the
+    # board; at 1 ms (contact time constant 2 ms) it completes (docs/cloth.md)
     flex_dt: float = 0.001
 
     @property
