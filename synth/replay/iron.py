@@ -475,7 +475,8 @@ def make_world(trial: IroningTrial, cfg: IroningSceneConfig = IroningSceneConfig
 class FlexIroningWorld(IroningWorld):
     """The ironing scene with the garment as MuJoCo flex cloth (`synth.flex.FlexCloth`, meshed
     at ``flex_edge``, the wrinkles in its rest shape as in the PyBullet scene) on the board's
-    convex hull (``board_collision_depth`` deep) above a floor plane, and the iron as a box on
+    collision solid (``board_collision_depth`` deep: a box under the rectangular part, a convex
+    mesh under the nose) above a floor plane, and the iron as a box on
     three slide joints under the same emulated impedance arm (the carriages' masses as the x
     and y joints' armature). The iron's force is the sum of its contact forces (on the cloth
     and, through it, on the board), what a gravity- and inertia-compensated wrist sensor reads.
@@ -500,13 +501,21 @@ class FlexIroningWorld(IroningWorld):
         self.park = np.array([cfg.garment_x, 0.0, cfg.board_height + 0.12])
         self.carriage = 0.2
         hx, hy, hz = cfg.sole_half_extents
+        # the board: a box under its rectangular part (box-triangle contacts hold the pressed cloth;
+        # on a convex mesh of the whole outline the sole pressed vertices 9 mm into it) and a
+        # convex mesh under the nose
+        x0, x1 = -cfg.board_length / 2, cfg.board_length / 2 - cfg.nose_length
+        top, depth = cfg.board_height, cfg.board_collision_depth
         poly = self.board_outline()
-        top, bottom = cfg.board_height, cfg.board_height - cfg.board_collision_depth
-        hull = " ".join(f"{x:.6f} {y:.6f} {zz:.6f}" for zz in (top, bottom) for x, y in poly)
-        assets = f'<mesh name="board" vertex="{hull}"/>'
+        nose = poly[poly[:, 0] >= x1 - 1e-9]
+        hull = " ".join(f"{x:.6f} {y:.6f} {zz:.6f}" for zz in (top, top - depth) for x, y in nose)
+        assets = f'<mesh name="nose" vertex="{hull}"/>'
+        fr = f'condim="3" priority="1" friction="{cfg.board_friction:g} 0.005 0.0001"'
         scene = (
             '<geom name="floor" type="plane" size="3 3 0.1" condim="3"/>'
-            f'<geom name="board" type="mesh" mesh="board" condim="3" priority="1" friction="{cfg.board_friction:g} 0.005 0.0001"/>'
+            f'<geom name="board" type="box" size="{(x1 - x0) / 2:g} {cfg.board_width / 2:g} {depth / 2:g}" '
+            f'pos="{(x0 + x1) / 2:g} 0 {top - depth / 2:g}" {fr}/>'
+            f'<geom name="board_nose" type="mesh" mesh="nose" {fr}/>'
             f'<body name="iron" pos="{self.park[0]:g} {self.park[1]:g} {self.park[2]:g}">'
             f'<joint name="ix" type="slide" axis="1 0 0" armature="{2 * self.carriage:g}"/>'
             f'<joint name="iy" type="slide" axis="0 1 0" armature="{self.carriage:g}"/>'
@@ -519,6 +528,7 @@ class FlexIroningWorld(IroningWorld):
         if self.flex.model.jnt_qposadr[0] != 0 or self.flex.model.njnt < 3:
             raise RuntimeError("the iron's joints are not the model's first three")
         self.sole_geom, self.board_geom = self.flex.geom_id("sole"), self.flex.geom_id("board")
+        self.nose_geom = self.flex.geom_id("board_nose")
         self.cloth = -1
         self._drawn_at = None
         self._force_sum, self._force_n = np.zeros(3), 0
@@ -577,7 +587,7 @@ class FlexIroningWorld(IroningWorld):
         pass
 
     def sole_on_board(self) -> bool:
-        return self.flex.touching(self.sole_geom, self.board_geom)
+        return self.flex.touching(self.sole_geom, self.board_geom) or self.flex.touching(self.sole_geom, self.nose_geom)
 
     # -- sensing ---------------------------------------------------------------------------------
     def render_raw(self, world_from_camera: np.ndarray, segmentation: bool = False):
