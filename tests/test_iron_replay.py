@@ -90,16 +90,20 @@ def test_the_mujoco_garment_rests_on_the_board_and_its_scan_is_the_cloth_s_top(f
 
 
 def test_the_mujoco_iron_senses_what_it_presses_with(flex_world):
+    """The force from the sole's momentum balance; MuJoCo's reported contact forces are not what
+    moves the sole under the discrete integrator (on the cloth they read far more)."""
     w, cfg = flex_world, flex_world.cfg
     target = np.array([0.35, 0.0, cfg.board_height])  # the bare nose
     w.teleport(target + [0, 0, cfg.sole_half_extents[2] + 0.002] - w.park)
     w.command = target + [0, 0, cfg.sole_half_extents[2] - 10.0 / cfg.arm_stiffness_z] - w.park
     w.step(int(0.3 / cfg.flex_dt))
+    w.iron_force()  # the reading averages the steps since the last one: the settling press is dropped
+    w.step(int(0.1 / cfg.flex_dt))
     assert w.iron_force()[2] == pytest.approx(-10.0, abs=1.0) and w.sole_on_board()
     assert w.iron_position()[2] == pytest.approx(cfg.board_height, abs=0.003)
     w.teleport(w.PARK)
     w.step(int(0.05 / cfg.flex_dt))
-    assert np.abs(w.iron_force()).max() == 0.0 and not w.sole_on_board()
+    assert np.abs(w.iron_force()).max() < 1e-6 and not w.sole_on_board()  # in free air: the weight is compensated
 
 
 def test_the_board_outline_is_convex_with_a_nose():

@@ -531,7 +531,9 @@ class FlexIroningWorld(IroningWorld):
         self.nose_geom = self.flex.geom_id("board_nose")
         self.cloth = -1
         self._drawn_at = None
-        self._force_sum, self._force_n = np.zeros(3), 0
+        self._force_sum, self._force_n, self._force_last, self._prev = np.zeros(3), 0, np.zeros(3), None
+        m = self.flex.model
+        self._sole_mass = m.body_mass[m.jnt_bodyid[0]] + m.dof_armature[:3]  # (3,) kg per slide joint
         self.teleport(self.PARK)
 
     # -- state -----------------------------------------------------------------------------------
@@ -540,7 +542,7 @@ class FlexIroningWorld(IroningWorld):
 
     def teleport(self, q: np.ndarray) -> None:
         d = self.flex.data
-        self._force_sum, self._force_n = np.zeros(3), 0
+        self._force_sum, self._force_n, self._force_last, self._prev = np.zeros(3), 0, np.zeros(3), None
         d.qpos[:3] = q
         d.qvel[:3] = 0.0
         self.flex.forward()
@@ -550,19 +552,25 @@ class FlexIroningWorld(IroningWorld):
         return self.park + self.flex.data.qpos[:3] - [0, 0, self.cfg.sole_half_extents[2]]
 
     def iron_force(self) -> np.ndarray:
-        """(3,) N: the sole's contact forces averaged over the steps since the last reading (a
-        force/torque sensor sampled every step and read, low-passed, once per control period;
-        one step's reading swings by +-150 N on the 0.1 g vertices), the current step's when
-        none were taken."""
+        """(3,) N: what the iron exerts on what it touches, averaged over the steps since the last
+        reading (a force/torque sensor sampled every step, read low-passed once per control
+        period); zeros before any step. From the sole's momentum balance, M dv/dt = applied +
+        contact - bias: under the discrete integrator MuJoCo's reported contact forces
+        (``efc_force``, ``mj_contactForce``) are not the ones that moved the sole (pressed on
+        the flex cloth they read 140 N more than its momentum change over 0.2 s)."""
         if self._force_n == 0:
-            return self.flex.contact_force(self.sole_geom)
+            return self._force_last.copy()
         f = self._force_sum / self._force_n
         self._force_sum, self._force_n = np.zeros(3), 0
         return f
 
     def _arm_step(self) -> None:
-        if self.flex.time > 0:  # the contacts of the step just taken
-            self._force_sum = self._force_sum + self.flex.contact_force(self.sole_geom)
+        d = self.flex.data
+        if self._prev is not None:  # the step just taken: the contact force that changed the sole's velocity
+            v, applied, bias = self._prev
+            contact = self._sole_mass * (d.qvel[:3] - v) / self.cfg.flex_dt - applied + bias
+            self._force_last = -contact
+            self._force_sum = self._force_sum + self._force_last
             self._force_n += 1
         cfg, d = self.cfg, self.flex.data
         q, qd = d.qpos[:3].copy(), d.qvel[:3].copy()
@@ -571,6 +579,7 @@ class FlexIroningWorld(IroningWorld):
         f = k * (self.command - q) - 2 * np.sqrt(k * m) * qd
         f[2] += (self.carriage + cfg.iron_mass) * 9.81
         d.qfrc_applied[:3] = f
+        self._prev = (d.qvel[:3].copy(), f.copy(), np.array([0.0, 0.0, (self.carriage + cfg.iron_mass) * 9.81]))
 
     def step(self, n: int, dt: float | None = None) -> None:
         self.flex.step(n, before=self._arm_step)
