@@ -294,25 +294,11 @@ class FlexCloth:
         mujoco.mj_forward(m, d)
 
     # -- contacts ----------------------------------------------------------------------------
-    def contact_force(self, geom: int) -> np.ndarray:
-        """(3,) N, world frame: the sum of the contact forces that geom ``geom`` exerts on what it
-        touches (the cloth, other geoms)."""
-        import mujoco
-
-        m, d = self.model, self.data
-        total = np.zeros(3)
-        if d.ncon == 0:
-            return total
-        g = d.contact.geom
-        frames = d.contact.frame
-        f6 = np.zeros(6)
-        for i in np.flatnonzero((g[:, 0] == geom) | (g[:, 1] == geom)):
-            mujoco.mj_contactForce(m, d, int(i), f6)
-            f = frames[i].reshape(3, 3).T @ f6[:3]  # contact frame -> world: the force on geom[1] from geom[0]
-            total += f if g[i, 0] == geom else -f
-        return total
-
+    # No contact-force reader: under the discrete integrator the forces MuJoCo reports for flex
+    # contacts (efc_force, mj_contactForce) are not the ones that moved the bodies; a body's
+    # force comes from its momentum balance (`synth.replay.iron.FlexIroningWorld.iron_force`).
     def touching(self, geom_a: int, geom_b: int) -> bool:
+        """Whether geoms ``geom_a`` and ``geom_b`` are in contact (MuJoCo's contact list)."""
         g = self.data.contact.geom
         if self.data.ncon == 0:
             return False
