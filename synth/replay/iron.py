@@ -101,8 +101,8 @@ class IroningSceneConfig(EngineChoice):
     voxel: float = 0.0025  # m, fusion resolution (the stand-in for the thesis's Kinect Fusion)
     max_coordinate: float = 5.0
     flex_edge: float = 0.025  # m, the garment mesh's edge with engine "mujoco" (max_edge is PyBullet's)
-    # with "mujoco": at 2 ms the first pass of ironing trial 0 pressed vertices 9 mm into the
-    # board; at 1 ms (contact time constant 2 ms) none went below its top (docs/cloth.md)
+    # with "mujoco": at 2 ms the first pass of ironing trial 0 drove a vertex 11 cm into the
+    # board; at 1 ms (contact time constant 2 ms) none went 2 mm below its top (docs/cloth.md)
     flex_dt: float = 0.001
 
     @property
