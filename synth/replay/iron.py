@@ -502,8 +502,8 @@ class FlexIroningWorld(IroningWorld):
         self.carriage = 0.2
         hx, hy, hz = cfg.sole_half_extents
         # the board: a box under its rectangular part (box-triangle contacts hold the pressed cloth;
-        # on a convex mesh of the whole outline the sole pressed vertices 9 mm into it) and a
-        # convex mesh under the nose
+        # pressed vertices sank into a convex mesh of the whole outline) and a convex mesh under
+        # the nose
         x0, x1 = -cfg.board_length / 2, cfg.board_length / 2 - cfg.nose_length
         top, depth = cfg.board_height, cfg.board_collision_depth
         poly = self.board_outline()
