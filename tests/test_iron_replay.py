@@ -89,6 +89,13 @@ def test_the_mujoco_garment_rests_on_the_board_and_its_scan_is_the_cloth_s_top(f
     assert np.median(scan.height[scan.garment]) == pytest.approx(2 * cfg.flex_radius, abs=0.001)
 
 
+def test_the_mujoco_scene_s_choices_are_checked():
+    with pytest.raises(ValueError, match="engine must be one of"):
+        IroningSceneConfig(engine="bullet")
+    with pytest.raises(ValueError, match="flex_sole must be 'box' or 'ellipsoid'"):
+        IroningSceneConfig(flex_sole="sphere")
+
+
 def test_the_mujoco_iron_senses_what_it_presses_with(flex_world):
     """The force from the sole's momentum balance; MuJoCo's reported contact forces are not what
     moves the sole under the discrete integrator (on the cloth they read far more)."""

@@ -104,6 +104,14 @@ class IroningSceneConfig(EngineChoice):
     # with "mujoco": at 2 ms the first pass of ironing trial 0 drove a vertex 11 cm into the
     # board; at 1 ms (contact time constant 2 ms) none went 2 mm below its top (docs/cloth.md)
     flex_dt: float = 0.001
+    # with "mujoco": the sole's solid, "box" or "ellipsoid" (the same half extents; its bottom
+    # curves up to the edges, so the cloth ahead slides under rather than being pushed)
+    flex_sole: str = "box"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.flex_sole not in ("box", "ellipsoid"):
+            raise ValueError(f"flex_sole must be 'box' or 'ellipsoid', got {self.flex_sole!r}")
 
     @property
     def surface_height(self) -> float:
@@ -520,7 +528,7 @@ class FlexIroningWorld(IroningWorld):
             f'<joint name="ix" type="slide" axis="1 0 0" armature="{2 * self.carriage:g}"/>'
             f'<joint name="iy" type="slide" axis="0 1 0" armature="{self.carriage:g}"/>'
             '<joint name="iz" type="slide" axis="0 0 1"/>'
-            f'<geom name="sole" type="box" size="{hx:g} {hy:g} {hz:g}" mass="{cfg.iron_mass + self.carriage:g}" priority="1" '
+            f'<geom name="sole" type="{cfg.flex_sole}" size="{hx:g} {hy:g} {hz:g}" mass="{cfg.iron_mass + self.carriage:g}" priority="1" '
             f'condim="3" friction="{cfg.sole_friction:g} 0.005 0.0001"/></body>'
         )  # fmt: skip
         self.flex = FlexCloth(rest, tris, cfg.mass_per_m2 * w * length, cfg.flex_config(cfg.friction, self_collision=False),
