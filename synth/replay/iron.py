@@ -325,14 +325,20 @@ class IroningWorld(ClothWorld):
         f = np.asarray(self.pb.getJointState(self.iron, 3, physicsClientId=self.cid)[2][:3], float)
         return np.array([f[0], f[1], f[2] - self.cfg.iron_mass * 9.81])
 
-    def _arm_step(self) -> None:
-        pb, c, cfg = self.pb, self.cid, self.cfg
-        st = pb.getJointStates(self.iron, [0, 1, 2], physicsClientId=c)
-        q, qd = np.array([s[0] for s in st]), np.array([s[1] for s in st])
+    def _arm_force(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """(3,) N on the x, y, z joints at joint positions ``q`` (m) and velocities ``qd`` (m/s):
+        the emulated impedance arm, critically damped, plus the weight it carries in z."""
+        cfg = self.cfg
         k = np.array([cfg.arm_stiffness_xy, cfg.arm_stiffness_xy, cfg.arm_stiffness_z])
         m = np.array([3, 2, 1]) * self.carriage + cfg.iron_mass  # mass each joint moves
         f = k * (self.command - q) - 2 * np.sqrt(k * m) * qd
         f[2] += (self.carriage + cfg.iron_mass) * 9.81
+        return f
+
+    def _arm_step(self) -> None:
+        pb, c = self.pb, self.cid
+        st = pb.getJointStates(self.iron, [0, 1, 2], physicsClientId=c)
+        f = self._arm_force(np.array([s[0] for s in st]), np.array([s[1] for s in st]))
         pb.setJointMotorControlArray(self.iron, [0, 1, 2], pb.TORQUE_CONTROL, forces=f.tolist(), physicsClientId=c)
 
     def step(self, n: int, dt: float | None = None) -> None:
@@ -580,14 +586,9 @@ class FlexIroningWorld(IroningWorld):
             self._force_last = -contact
             self._force_sum = self._force_sum + self._force_last
             self._force_n += 1
-        cfg, d = self.cfg, self.flex.data
-        q, qd = d.qpos[:3].copy(), d.qvel[:3].copy()
-        k = np.array([cfg.arm_stiffness_xy, cfg.arm_stiffness_xy, cfg.arm_stiffness_z])
-        m = np.array([3, 2, 1]) * self.carriage + cfg.iron_mass
-        f = k * (self.command - q) - 2 * np.sqrt(k * m) * qd
-        f[2] += (self.carriage + cfg.iron_mass) * 9.81
+        f = self._arm_force(d.qpos[:3].copy(), d.qvel[:3].copy())
         d.qfrc_applied[:3] = f
-        self._prev = (d.qvel[:3].copy(), f.copy(), np.array([0.0, 0.0, (self.carriage + cfg.iron_mass) * 9.81]))
+        self._prev = (d.qvel[:3].copy(), f.copy(), np.array([0.0, 0.0, (self.carriage + self.cfg.iron_mass) * 9.81]))
 
     def step(self, n: int, dt: float | None = None) -> None:
         self.flex.step(n, before=self._arm_step)
