@@ -36,7 +36,7 @@ class FlexConfig:
 
     dt: float = 0.002  # s; the discrete integrator (MuJoCo refuses flex elasticity under the implicit ones)
     solver: str = "CG"
-    iterations: int = 10  # solver iterations per step (at most; 5 left a folded flap 13 mm high at its 90th percentile)
+    iterations: int = 10  # solver iterations per step (at most; 5, tried by hand, left a folded flap uneven)
     tolerance: float = 1e-8
     young: float = 5e3  # Pa, bending only (stretch is the edge constraint)
     poisson: float = 0.2

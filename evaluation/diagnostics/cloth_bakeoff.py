@@ -55,8 +55,8 @@ SOLE_MASS = 1.2  # kg
 PRESS_N = 20.0
 MASS_PER_M2 = 0.45  # kg/m^2, as the replay scenes
 ENGINES = ("pybullet", "mujoco")
-#: MuJoCo's contact impedance of the sole (its default; stiffer ones, 0.95-0.99 and 0.98-0.995,
-#: made the sole bounce on the 0.1 g vertices and the heat-set probe's ridge stand 12-82 mm)
+#: MuJoCo's contact impedance of the sole (its default; stiffer ones, tried by hand, made the
+#: sole bounce on the 0.1 g vertices)
 SOLIMP = "0.9 0.95 0.001"
 
 
