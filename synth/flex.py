@@ -46,6 +46,14 @@ class FlexConfig:
     friction: float = 0.8  # cloth against everything it touches (MuJoCo takes the larger of a pair)
     self_collision: bool = True
     solref: tuple[float, float] = (0.004, 1.0)  # contact time constant (>= 2 dt) and damping ratio
+    # contact impedance (MuJoCo's solimp: dmin, dmax, width m); MuJoCo's default. The steady
+    # penetration and the creep of a sticking contact scale with (1 - d) / d
+    solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
+    # MuJoCo's friction-to-normal impedance ratio (impratio; > 1 with elliptic friction cones):
+    # friction constraints stiffer than the normal ones, so a contact below its friction limit
+    # creeps less (MuJoCo's friction is soft; its noslip post-solver refuses flexes under the
+    # discrete integrator)
+    impratio: float = 1.0
     vertex_damping: float = 0.0  # N s/m on each vertex's slide joints (air drag)
     # of the cloth's contacts: 1 is frictionless between layers; a pair takes the larger, so a
     # geom of condim 3 keeps its friction with the cloth
@@ -73,10 +81,17 @@ class EngineChoice:
     flex_radius: float = 0.002  # m: a layer is two radii thick
     flex_young: float = 5e3  # Pa, bending (shell thickness 1 mm)
     flex_iterations: int = 10
+    flex_solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)  # contact impedance (dmin, dmax, width m)
+    flex_impratio: float = 1.0  # > 1: elliptic friction cones this much stiffer than the contact (less creep)
 
     def __post_init__(self):
         if self.engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, got {self.engine!r}")
+        if not self.flex_impratio >= 1.0:
+            raise ValueError(f"flex_impratio must be >= 1, got {self.flex_impratio!r}")
+        dmin, dmax, width = self.flex_solimp
+        if not (0 < dmin <= dmax < 1 and width > 0):
+            raise ValueError(f"flex_solimp must be (dmin, dmax, width) with 0 < dmin <= dmax < 1 and width > 0 m, got {self.flex_solimp!r}")
 
     @property
     def thickness(self) -> float:
@@ -88,7 +103,8 @@ class EngineChoice:
     def flex_config(self, friction: float, self_collision: bool = True) -> FlexConfig:
         """The cloth's `FlexConfig`: contacts as stiff as the step allows (time constant 2 dt)."""
         return FlexConfig(dt=self.flex_dt, iterations=self.flex_iterations, young=self.flex_young, radius=self.flex_radius,
-                          friction=friction, self_collision=self_collision, solref=(2 * self.flex_dt, 1.0))  # fmt: skip
+                          friction=friction, self_collision=self_collision, solref=(2 * self.flex_dt, 1.0),
+                          solimp=tuple(self.flex_solimp), impratio=self.flex_impratio)  # fmt: skip
 
 
 class FlexCloth:
@@ -140,10 +156,12 @@ class FlexCloth:
         pts = " ".join(f"{v:.9g}" for v in rest.ravel())
         el = " ".join(str(int(i)) for i in self.triangles.ravel())
         solref = f"{c.solref[0]:g} {c.solref[1]:g}"
+        solimp = " ".join(f"{v:g}" for v in c.solimp)
+        cone = f' cone="elliptic" impratio="{c.impratio:g}"' if c.impratio != 1.0 else ""
         return f"""<mujoco model="laundrylab-flex">
-  <option timestep="{c.dt:g}" integrator="discrete" solver="{c.solver}" iterations="{c.iterations}" tolerance="{c.tolerance:g}"/>
+  <option timestep="{c.dt:g}" integrator="discrete" solver="{c.solver}" iterations="{c.iterations}" tolerance="{c.tolerance:g}"{cone}/>
   <size memory="64M"/>
-  <default><geom solref="{solref}"/></default>
+  <default><geom solref="{solref}" solimp="{solimp}"/></default>
   <asset>{assets}</asset>
   <worldbody>
     {scene}
@@ -151,7 +169,7 @@ class FlexCloth:
       <edge equality="true"/>
       <elasticity young="{c.young:g}" poisson="{c.poisson:g}" thickness="{c.thickness:g}" elastic2d="bend" damping="{c.damping:g}"/>
       <contact condim="{c.condim}" selfcollide="{"auto" if c.self_collision else "none"}"
-               friction="{c.friction:g} 0.005 0.0001" solref="{solref}"/>
+               friction="{c.friction:g} 0.005 0.0001" solref="{solref}" solimp="{solimp}"/>
     </flexcomp>
   </worldbody>
   {extra}
@@ -292,6 +310,44 @@ class FlexCloth:
         self.model, self.data, self.rest = m, d, rest
         self._bad_qacc = 0
         mujoco.mj_forward(m, d)
+
+    def set_bending_rest(self, idx: np.ndarray) -> int:
+        """Make the current shape of vertices ``idx`` their bending reference (a heat-set that
+        leaves every edge length as it was): each bending stencil (an edge and its two flap
+        vertices) wholly within ``idx`` takes the bending coefficients of the current shape;
+        the rest keep theirs. The model is edited in place (its bending array; the state is
+        untouched), so no boundary mixes two shapes as `set_rest` of a subset does. Returns
+        the number of stencils changed. A later `set_rest` rebuilds the bending from
+        ``rest`` (dropping these changes)."""
+        import mujoco
+
+        idx = np.asarray(idx, np.int64).ravel()
+        if idx.size and (idx.min() < 0 or idx.max() >= len(self.rest)):
+            raise ValueError(f"vertex indices must lie in [0, {len(self.rest)}), got {idx.min()}..{idx.max()}")
+        m = self.model
+        sel = np.zeros(len(self.rest), bool)
+        sel[idx] = True
+        edges, flaps = m.flex_edge.reshape(-1, 2), m.flex_edgeflap.reshape(-1, 2)
+        stencil = np.c_[edges, flaps]  # (E, 4); a boundary edge's missing flap is -1
+        inside = (stencil >= 0).all(axis=1)
+        inside[inside] = sel[stencil[inside]].all(axis=1)
+        if not inside.any():
+            return 0
+        c = self.cfg
+        pts = " ".join(f"{v:.9g}" for v in self.nodes().ravel())
+        el = " ".join(str(int(i)) for i in self.triangles.ravel())
+        shape = mujoco.MjModel.from_xml_string(f"""<mujoco><option integrator="discrete"/><worldbody>
+    <flexcomp name="cloth" type="direct" dim="2" point="{pts}" element="{el}" radius="{c.radius:g}" mass="{self.mass:.9g}">
+      <edge equality="true"/>
+      <elasticity young="{c.young:g}" poisson="{c.poisson:g}" thickness="{c.thickness:g}" elastic2d="bend" damping="{c.damping:g}"/>
+    </flexcomp></worldbody></mujoco>""")
+        if shape.nflexedge != m.nflexedge or not np.array_equal(shape.flex_edge, m.flex_edge):
+            raise RuntimeError("the heat-set model's edges differ from the cloth's")
+        width = m.flex_bending.size // m.nflexedge
+        rows = np.flatnonzero(inside)
+        bend, new = m.flex_bending.reshape(-1, width), shape.flex_bending.reshape(-1, width)
+        bend[rows] = new[rows]
+        return int(len(rows))
 
     # -- contacts ----------------------------------------------------------------------------
     # No contact-force reader: under the discrete integrator the forces MuJoCo reports for flex

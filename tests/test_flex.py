@@ -104,6 +104,39 @@ def test_a_set_rest_ridge_springs_back_no_more():
     assert heights[True] < 0.003 < heights[False]
 
 
+def test_a_bending_heat_set_keeps_a_bend_and_every_edge_length():
+    rest, tris = square(0.1, 0.02)
+    heights = {}
+    for heat in (False, True):
+        c = cloth(rest, tris, young=2e6)
+        lengths = c.model.flexedge_length0.copy()
+        c.hold(np.flatnonzero(rest[:, 0] > 0.03))  # one side lifted: the panel bent up along a line
+        c.drive(c.nodes()[c.held] + [-0.01, 0, 0.03], 0.3)
+        changed = c.set_bending_rest(np.arange(len(rest))) if heat else 0
+        c.release()
+        c.step(250)
+        heights[heat] = float(c.nodes()[:, 2].max() - c.cfg.radius)
+        np.testing.assert_array_equal(c.model.flexedge_length0, lengths)
+        assert (changed > 0) == heat
+    assert heights[False] < 0.001 < 0.003 < heights[True]  # measured: 0.0 and 4.4 mm
+
+
+def test_a_bending_heat_set_touches_only_stencils_within_the_vertices():
+    rest, tris = square(0.1, 0.02, ridge=0.02)
+    c = cloth(rest, tris)
+    before = c.model.flex_bending.copy()
+    c.hold(np.arange(len(rest)))
+    c.drive(np.c_[c.nodes()[:, :2], np.full(len(rest), c.cfg.radius)], 0.2)
+    assert c.set_bending_rest(np.flatnonzero(rest[:, 0] > 0.02)) > 0
+    width = before.size // c.model.nflexedge
+    moved = np.abs(c.model.flex_bending - before).reshape(-1, width).max(axis=1) > 0
+    stencil = np.c_[c.model.flex_edge.reshape(-1, 2), c.model.flex_edgeflap.reshape(-1, 2)]
+    assert moved.any() and (rest[stencil[moved], 0] > 0.02).all()
+    assert c.set_bending_rest(np.array([0])) == 0  # no whole stencil
+    with pytest.raises(ValueError, match="vertex indices must lie in"):
+        c.set_bending_rest(np.array([len(rest)]))
+
+
 def test_a_blow_up_is_a_physics_failure_not_a_silent_reset():
     rest, tris = square(0.1, 0.04, ridge=0.02)
     c = FlexCloth(rest + [0, 0, 0.002], tris, 0.005, FlexConfig(young=1e10, dt=0.01, solref=(0.02, 1.0)), scene=BOARD)

@@ -92,8 +92,48 @@ def test_the_mujoco_garment_rests_on_the_board_and_its_scan_is_the_cloth_s_top(f
 def test_the_mujoco_scene_s_choices_are_checked():
     with pytest.raises(ValueError, match="engine must be one of"):
         IroningSceneConfig(engine="bullet")
-    with pytest.raises(ValueError, match="flex_sole must be 'box' or 'ellipsoid'"):
+    with pytest.raises(ValueError, match="flex_sole must be one of"):
         IroningSceneConfig(flex_sole="sphere")
+    with pytest.raises(ValueError, match="flex_sole_stop must be in"):
+        IroningSceneConfig(flex_sole_stop=0.007)  # above the cloth's thickness and a half: it would press nothing
+    with pytest.raises(ValueError, match="flex_heat_set must be >= 0"):
+        IroningSceneConfig(flex_heat_set=-1.0)
+    with pytest.raises(ValueError, match="flex_impratio must be >= 1"):
+        IroningSceneConfig(flex_impratio=0.5)
+
+
+def test_the_rounded_sole_stops_at_the_cloth_s_pressed_thickness_and_heat_sets_what_it_presses():
+    from synth.replay.iron import make_world
+
+    cfg = IroningSceneConfig(engine="mujoco", flex_edge=0.04, flex_sole="rounded",
+                             flex_sole_stop=0.003, flex_heat_set=0.05)  # fmt: skip
+    w = make_world(draw_trial(np.random.default_rng(1), 1, cfg), cfg)
+    try:
+        assert len(w.sole_geoms) == 5  # the flat core and four rims
+        bare = np.array([0.35, 0.0, cfg.board_height])  # the nose, no cloth under it
+        w.teleport(bare + [0, 0, cfg.sole_half_extents[2] + 0.002] - w.park)
+        w.command = bare + [0, 0, cfg.sole_half_extents[2] - 10.0 / cfg.arm_stiffness_z] - w.park
+        w.step(int(0.3 / cfg.flex_dt))
+        # held by the stop, not the board: 10 N of the arm on it
+        assert w.iron_position()[2] - cfg.board_height == pytest.approx(cfg.flex_sole_stop, abs=2e-4)
+        assert not w.sole_on_board() and w.iron_force()[2] == pytest.approx(-10.0, abs=1.5)
+        assert w.under_sole().size == 0
+        # on the garment: what it presses is heat-set during a pass, nothing when parked
+        centre = np.r_[w.nodes()[:, :2].mean(axis=0), cfg.board_height]
+        w.teleport(centre + [0, 0, cfg.sole_half_extents[2] + 0.005] - w.park)
+        w.command = centre + [0, 0, cfg.sole_half_extents[2] - 10.0 / cfg.arm_stiffness_z] - w.park
+        w._begin_pass()
+        w.step(int(0.3 / cfg.flex_dt))
+        pressed = w.under_sole()
+        assert pressed.size > 0 and w.heat_set_stencils > 0
+        assert np.all(np.abs(w.nodes()[pressed, :2] - w.iron_position()[:2]) <= np.array(cfg.sole_half_extents[:2]) + 1e-9)
+        w._end_pass()
+        w.teleport(w.PARK)
+        n = w.heat_set_stencils
+        w.step(int(0.1 / cfg.flex_dt))
+        assert w.heat_set_stencils == n and w.under_sole().size == 0
+    finally:
+        w.close()
 
 
 def test_the_mujoco_iron_senses_what_it_presses_with(flex_world):
@@ -283,3 +323,16 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
+
+
+def test_the_drag_probe_parses_scene_overrides_as_their_field_s_type():
+    from evaluation.diagnostics.iron_drag import scene_overrides
+
+    cfg = scene_overrides(["engine=mujoco", "flex_sole_stop=0.003", "flex_iterations=20", "sole_half_extents=0.07,0.04,0.01"],
+                          IroningSceneConfig)  # fmt: skip
+    assert (cfg.engine, cfg.flex_sole_stop, cfg.flex_iterations) == ("mujoco", 0.003, 20)
+    assert cfg.sole_half_extents == (0.07, 0.04, 0.01)
+    with pytest.raises(SystemExit, match="FIELD one of"):
+        scene_overrides(["flex_stop=0.003"], IroningSceneConfig)
+    with pytest.raises(ValueError, match="flex_sole must be one of"):
+        scene_overrides(["flex_sole=disc"], IroningSceneConfig)

@@ -1,39 +1,67 @@
 """Physics probe of the simulated iron (not a speed benchmark): one ironing pass of the
 harness's ironing trial ``--index`` (thesis band, -20 N), printing where the cloth is at each
-controller phase: its highest node above the board top, the share of nodes raised more than
-1 cm, the share below the board top (hanging over its edge) and its x, y extent.
+controller phase and every ``--every`` s of the follow phase: its highest node above the board
+top, the share of nodes raised more than 1 cm, the share below the board top (hanging over its
+edge), its x, y extent, and how far its nodes moved in x, y since the pass began (median, 90th
+percentile, max).
 
-    python -m evaluation.diagnostics.iron_drag [--index 4] [--force -20]
+    python -m evaluation.diagnostics.iron_drag [--index 4] [--force -20] [--every 2] \
+        [--set engine=mujoco flex_sole=ellipsoid ...]
 
-Measured (docs/iron.md): the sole reaches the board through the cloth and drags the panel
-along its path instead of flattening the wrinkle.
+``--set`` takes `IroningSceneConfig` fields (numbers, strings, or tuples written ``a,b,c``).
+Measured (docs/iron.md, docs/cloth.md): on PyBullet's cloth the sole reaches the board through
+the cloth and drags the panel along its path instead of flattening the wrinkle.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 
 
+def scene_overrides(pairs: list[str], cls):
+    """`cls` (a dataclass) with ``key=value`` overrides, each value parsed as its field's type."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or key not in fields:
+            raise SystemExit(f"--set takes FIELD=VALUE with FIELD one of {sorted(fields)}, got {pair!r}")
+        default = getattr(cls(), key)
+        if isinstance(default, tuple):
+            kwargs[key] = tuple(type(default[0])(v) for v in raw.split(","))
+        elif isinstance(default, bool):
+            kwargs[key] = raw.lower() in ("1", "true", "yes")
+        else:
+            kwargs[key] = type(default)(raw)
+    return cls(**kwargs)
+
+
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--index", type=int, default=4)
     ap.add_argument("--force", type=float, default=-20.0)
+    ap.add_argument("--every", type=float, default=2.0, help="s of the follow phase between reports")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="IroningSceneConfig overrides")
     a = ap.parse_args(argv)
     from evaluation.iron.trials import IronSpec, world_for
     from pipelines.iron import ControllerConfig, IroningController, plan_ironing
     from synth.replay.iron import IroningSceneConfig
 
-    scene = IroningSceneConfig()
+    scene = scene_overrides(a.set, IroningSceneConfig)
     world, rng = world_for(IronSpec("ironing", a.index, 1 if a.index < 3 else 2, 0), scene)
+    start = {"x": world.nodes()}
 
     def report(tag: str) -> None:
         x = world.nodes()
         z = x[:, 2] - scene.board_height
-        print(f"{tag:>28}: highest {100 * z.max():.2f} cm, raised > 1 cm {100 * np.mean(z > 0.01):.1f}%, "
-              f"below the board top {100 * np.mean(z < 0):.1f}%, x {x[:, 0].min():+.3f}..{x[:, 0].max():+.3f} m, "
-              f"y {x[:, 1].min():+.3f}..{x[:, 1].max():+.3f} m")  # fmt: skip
+        moved = np.linalg.norm((x - start["x"])[:, :2], axis=1)
+        print(f"{tag:>30}: highest {100 * z.max():.2f} cm, raised > 1 cm {100 * np.mean(z > 0.01):.1f}%, "
+              f"below the top {100 * np.mean(z < 0):.1f}%, x {x[:, 0].min():+.3f}..{x[:, 0].max():+.3f}, "
+              f"y {x[:, 1].min():+.3f}..{x[:, 1].max():+.3f} m, moved median {1000 * np.median(moved):.1f} "
+              f"p90 {1000 * np.percentile(moved, 90):.1f} max {1000 * moved.max():.1f} mm", flush=True)  # fmt: skip
 
     report("settled")
     scan = world.scan(rng)
@@ -42,16 +70,22 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(plan.waypoints)} waypoints, path {100 * length:.1f} cm")
     if not len(plan.waypoints):
         return
+    start["x"] = world.nodes()
     seen: list[str] = []
+    clock = {"t": 0.0}
 
     class Traced(IroningController):
-        """The controller, reporting the cloth at each change of phase."""
+        """The controller, reporting the cloth at each change of phase and every ``--every`` s."""
 
         def step(self, position, force, dt):
             d = super().step(position, force, dt)
-            if not seen or seen[-1] != self.phase:
+            if self.phase == "follow":
+                clock["t"] += dt
+            if not seen or seen[-1] != self.phase or clock["t"] >= a.every:
+                tag = self.phase if not seen or seen[-1] != self.phase else f"  follow, waypoint {self.index}"
                 seen.append(self.phase)
-                report(f"{self.phase} (F_z {force[2]:+.1f} N)")
+                clock["t"] = 0.0
+                report(f"{tag} (F_z {force[2]:+.1f} N, sole z {100 * (position[2] - scene.board_height):.1f} cm)")
             return d
 
     ctl = Traced(plan.waypoints, ControllerConfig(target_force=a.force, approach_height=0.03))

@@ -42,6 +42,8 @@ from synth.flex import EngineChoice
 from synth.replay.garments import hsv_to_rgb, mesh_outline
 from synth.world import ClothWorld, PhysicsFailure
 
+SOLES = ("box", "ellipsoid", "rounded")
+
 
 @dataclass(frozen=True)
 class IroningSceneConfig(EngineChoice):
@@ -104,14 +106,30 @@ class IroningSceneConfig(EngineChoice):
     # with "mujoco": at 2 ms the first pass of ironing trial 0 drove a vertex 11 cm into the
     # board; at 1 ms (contact time constant 2 ms) none went 2 mm below its top (docs/cloth.md)
     flex_dt: float = 0.001
-    # with "mujoco": the sole's solid, "box" or "ellipsoid" (the same half extents; its bottom
-    # curves up to the edges, so the cloth ahead slides under rather than being pushed)
+    # with "mujoco": the sole's solid, "box", "ellipsoid" (the same half extents; its bottom
+    # curves up to the edges) or "rounded" (the box with its four bottom edges rounded to the
+    # radius of its half height: a flat bottom of (hx - hz) x (hy - hz) and a curved rim that a
+    # ridge ahead slides under)
     flex_sole: str = "box"
+    # with "mujoco", m: 0, the sole collides with the board itself; > 0, with a stop this high
+    # above the board's top instead (the cloth's pressed thickness, what a real fabric's
+    # compression stiffness does: MuJoCo's contacts of gram-light vertices let a 1.4 kg sole
+    # squeeze into the 2-radius layer, and a sole below the layer's top ploughs it along)
+    flex_sole_stop: float = 0.0
+    # with "mujoco", s: 0 off; > 0, every this long during a pass the vertices under the sole
+    # (within its outline, within one radius of its bottom) take their current shape as their
+    # bending reference (`synth.flex.FlexCloth.set_bending_rest`: the hot sole heat-sets them)
+    flex_heat_set: float = 0.0
 
     def __post_init__(self):
         super().__post_init__()
-        if self.flex_sole not in ("box", "ellipsoid"):
-            raise ValueError(f"flex_sole must be 'box' or 'ellipsoid', got {self.flex_sole!r}")
+        if self.flex_sole not in SOLES:
+            raise ValueError(f"flex_sole must be one of {SOLES}, got {self.flex_sole!r}")
+        if not (0.0 <= self.flex_sole_stop <= 3 * self.flex_radius):
+            raise ValueError(f"flex_sole_stop must be in [0, {3 * self.flex_radius:g}] m (at most half a layer above the "
+                             f"cloth's thickness, where the sole still presses a ridge), got {self.flex_sole_stop!r}")  # fmt: skip
+        if not (self.flex_heat_set >= 0.0):
+            raise ValueError(f"flex_heat_set must be >= 0 s, got {self.flex_heat_set!r}")
 
     @property
     def surface_height(self) -> float:
@@ -492,11 +510,12 @@ class FlexIroningWorld(IroningWorld):
     collision solid (``board_collision_depth`` deep: a box under the rectangular part, a convex
     mesh under the nose) above a floor plane, and the iron as a box on
     three slide joints under the same emulated impedance arm (the carriages' masses as the x
-    and y joints' armature). The iron's force is the sum of its contact forces (on the cloth
-    and, through it, on the board), what a gravity- and inertia-compensated wrist sensor reads.
-    PyBullet keeps the floor, the board and its legs for rendering, the garment drawn as a
-    shell of the cloth's thickness before each render; the parked iron is out of every view
-    and not drawn."""
+    and y joints' armature); the sole is ``flex_sole``'s solid, held up at ``flex_sole_stop``
+    when set, and heat-sets what it presses every ``flex_heat_set`` s of a pass when set. The
+    iron's force comes from the sole's momentum balance (`iron_force`), what a gravity- and
+    inertia-compensated wrist sensor reads. PyBullet keeps the floor, the board and its legs
+    for rendering, the garment drawn as a shell of the cloth's thickness before each render;
+    the parked iron is out of every view and not drawn."""
 
     def __init__(self, trial: IroningTrial, cfg: IroningSceneConfig = IroningSceneConfig()):
         from synth.flex import FlexCloth
@@ -525,28 +544,61 @@ class FlexIroningWorld(IroningWorld):
         hull = " ".join(f"{x:.6f} {y:.6f} {zz:.6f}" for zz in (top, top - depth) for x, y in nose)
         assets = f'<mesh name="nose" vertex="{hull}"/>'
         fr = f'condim="3" priority="1" friction="{cfg.board_friction:g} 0.005 0.0001"'
+        # collision bits: the cloth is 1/1; the floor and board meet the cloth only; with a stop,
+        # the sole meets the cloth and the stop (a copy of the board's solid raised by the stop)
+        stop = cfg.flex_sole_stop > 0
+        cloth_only = ' contype="2" conaffinity="1"' if stop else ""
+        sole_bits = ' contype="4" conaffinity="9"' if stop else ""
+        sole_fr = f'priority="1" condim="3" friction="{cfg.sole_friction:g} 0.005 0.0001"'
+        sf = sole_fr + sole_bits
         scene = (
-            '<geom name="floor" type="plane" size="3 3 0.1" condim="3"/>'
+            f'<geom name="floor" type="plane" size="3 3 0.1" condim="3"{cloth_only}/>'
             f'<geom name="board" type="box" size="{(x1 - x0) / 2:g} {cfg.board_width / 2:g} {depth / 2:g}" '
-            f'pos="{(x0 + x1) / 2:g} 0 {top - depth / 2:g}" {fr}/>'
-            f'<geom name="board_nose" type="mesh" mesh="nose" {fr}/>'
+            f'pos="{(x0 + x1) / 2:g} 0 {top - depth / 2:g}" {fr}{cloth_only}/>'
+            f'<geom name="board_nose" type="mesh" mesh="nose" {fr}{cloth_only}/>'
+        )  # fmt: skip
+        if stop:
+            h = cfg.flex_sole_stop
+            scene += (
+                f'<geom name="stop" type="box" size="{(x1 - x0) / 2:g} {cfg.board_width / 2:g} {depth / 2:g}" '
+                f'pos="{(x0 + x1) / 2:g} 0 {top + h - depth / 2:g}" {sole_fr} contype="8" conaffinity="4"/>'
+                f'<geom name="stop_nose" type="mesh" mesh="nose" pos="0 0 {h:g}" {sole_fr} contype="8" conaffinity="4"/>'
+            )  # fmt: skip
+        mass = cfg.iron_mass + self.carriage
+        if cfg.flex_sole == "rounded":
+            r = hz
+            if not (hx > r and hy > r):
+                raise ValueError(f"a rounded sole needs half extents x, y > its half height, got {cfg.sole_half_extents}")
+            sole = (
+                f'<inertial pos="0 0 0" mass="{mass:g}" diaginertia="0.01 0.01 0.01"/>'
+                f'<geom name="sole" type="box" size="{hx - r:g} {hy - r:g} {hz:g}" {sf}/>'
+                + "".join(f'<geom name="sole_rim{i}" type="capsule" size="{r:g} {half:g}" pos="{px:g} {py:g} 0" '
+                          f'euler="{ex:g} {ey:g} 0" {sf}/>'
+                          for i, (px, py, half, ex, ey) in enumerate(
+                              [(hx - r, 0, hy - r, 90, 0), (-(hx - r), 0, hy - r, 90, 0),
+                               (0, hy - r, hx - r, 0, 90), (0, -(hy - r), hx - r, 0, 90)]))
+            )  # fmt: skip
+        else:
+            sole = f'<geom name="sole" type="{cfg.flex_sole}" size="{hx:g} {hy:g} {hz:g}" mass="{mass:g}" {sf}/>'
+        scene += (
             f'<body name="iron" pos="{self.park[0]:g} {self.park[1]:g} {self.park[2]:g}">'
             f'<joint name="ix" type="slide" axis="1 0 0" armature="{2 * self.carriage:g}"/>'
             f'<joint name="iy" type="slide" axis="0 1 0" armature="{self.carriage:g}"/>'
-            '<joint name="iz" type="slide" axis="0 0 1"/>'
-            f'<geom name="sole" type="{cfg.flex_sole}" size="{hx:g} {hy:g} {hz:g}" mass="{cfg.iron_mass + self.carriage:g}" priority="1" '
-            f'condim="3" friction="{cfg.sole_friction:g} 0.005 0.0001"/></body>'
+            f'<joint name="iz" type="slide" axis="0 0 1"/>{sole}</body>'
         )  # fmt: skip
         self.flex = FlexCloth(rest, tris, cfg.mass_per_m2 * w * length, cfg.flex_config(cfg.friction, self_collision=False),
                               scene=scene, assets=assets)  # fmt: skip
         if self.flex.model.jnt_qposadr[0] != 0 or self.flex.model.njnt < 3:
             raise RuntimeError("the iron's joints are not the model's first three")
+        m = self.flex.model
+        self.sole_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == m.jnt_bodyid[0]]
         self.sole_geom, self.board_geom = self.flex.geom_id("sole"), self.flex.geom_id("board")
         self.nose_geom = self.flex.geom_id("board_nose")
+        self._heat_at, self._in_pass = 0.0, False
+        self.heat_set_stencils = 0  # bending stencils heat-set so far
         self.cloth = -1
         self._drawn_at = None
         self._force_sum, self._force_n, self._force_last, self._prev = np.zeros(3), 0, np.zeros(3), None
-        m = self.flex.model
         self._sole_mass = m.body_mass[m.jnt_bodyid[0]] + m.dof_armature[:3]  # (3,) kg per slide joint
         self.teleport(self.PARK)
 
@@ -594,18 +646,33 @@ class FlexIroningWorld(IroningWorld):
         self.flex.step(n, before=self._arm_step)
         self.time = self.flex.time
         self.check()
+        if self._in_pass and self.cfg.flex_heat_set > 0 and self.time - self._heat_at >= self.cfg.flex_heat_set - 1e-9:
+            self._heat_at = self.time
+            self.heat_set_stencils += self.flex.set_bending_rest(self.under_sole())
+
+    def under_sole(self) -> np.ndarray:
+        """Indices of the garment vertices the sole presses: within its outline (x, y) and
+        within one radius of touching its bottom (z: the vertex's sphere top at most one radius
+        below it)."""
+        x = self.nodes()
+        p = self.iron_position()
+        hx, hy, _ = self.cfg.sole_half_extents
+        inside = (np.abs(x[:, 0] - p[0]) <= hx) & (np.abs(x[:, 1] - p[1]) <= hy)
+        r = self.cfg.flex_radius
+        return np.flatnonzero(inside & (x[:, 2] >= p[2] - 2 * r) & (x[:, 2] <= p[2] + r))
 
     def settle(self, seconds: float | None = None) -> None:
         self.step(int(round((self.cfg.settle_s if seconds is None else seconds) / self.cfg.flex_dt)))
 
     def _begin_pass(self) -> float:
+        self._in_pass, self._heat_at = True, self.time
         return self.cfg.flex_dt
 
     def _end_pass(self) -> None:
-        pass
+        self._in_pass = False
 
     def sole_on_board(self) -> bool:
-        return self.flex.touching(self.sole_geom, self.board_geom) or self.flex.touching(self.sole_geom, self.nose_geom)
+        return any(self.flex.touching(g, b) for g in self.sole_geoms for b in (self.board_geom, self.nose_geom))
 
     # -- sensing ---------------------------------------------------------------------------------
     def render_raw(self, world_from_camera: np.ndarray, segmentation: bool = False):
