@@ -5,8 +5,8 @@ top, the share of nodes raised more than 1 cm, the share below the board top (ha
 edge), its x, y extent, and how far its nodes moved in x, y since the pass began (median, 90th
 percentile, max).
 
-    python -m evaluation.diagnostics.iron_drag [--index 4] [--force -20] [--every 2] \
-        [--set engine=mujoco flex_sole=ellipsoid ...]
+    python -m evaluation.diagnostics.iron_drag [--index 4] [--force -20] [--law velocity] [--gain K] \
+        [--every 2] [--set engine=mujoco flex_sole=rounded ...]
 
 ``--set`` takes `IroningSceneConfig` fields (numbers, strings, or tuples written ``a,b,c``).
 Measured (docs/iron.md, docs/cloth.md): on PyBullet's cloth the sole reaches the board through
@@ -43,6 +43,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--index", type=int, default=4)
     ap.add_argument("--force", type=float, default=-20.0)
+    ap.add_argument("--law", default="velocity", help="the controller's force law: velocity (eq. 5.6) or displacement")
+    ap.add_argument("--gain", type=float, default=None, help="its force_gain (default: the controller's)")
     ap.add_argument("--every", type=float, default=2.0, help="s of the follow phase between reports")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="IroningSceneConfig overrides")
     a = ap.parse_args(argv)
@@ -88,7 +90,8 @@ def main(argv: list[str] | None = None) -> None:
                 report(f"{tag} (F_z {force[2]:+.1f} N, sole z {100 * (position[2] - scene.board_height):.1f} cm)")
             return d
 
-    ctl = Traced(plan.waypoints, ControllerConfig(target_force=a.force, approach_height=0.03))
+    gain = {} if a.gain is None else {"force_gain": a.gain}
+    ctl = Traced(plan.waypoints, ControllerConfig(target_force=a.force, approach_height=0.03, force_law=a.law, **gain))
     result = world.iron_path(ctl)
     world.settle()
     report("settled after the pass")
