@@ -323,6 +323,9 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
+    _evaluate(tmp_path, *args[:2], "iron.ironing_trials=2", *args[3:], "iron.run_missing=false")  # reports, runs nothing
+    assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
+    assert json.loads((tmp_path / "metrics.json").read_text())["table_7_6"]["calibrated"][0]["stop"] == stop
 
 
 def test_the_drag_probe_parses_scene_overrides_as_their_field_s_type():

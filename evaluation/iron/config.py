@@ -48,7 +48,8 @@ class IronConfig:
     """``perception_trials`` (table 7.5, half one wrinkle, half two), ``calibration_trials``
     (separate scenes that calibrate the WiLD band and the RSD threshold), ``ironing_trials``
     (table 7.6 / figure 7.10) run once per plan band of ``ironing_bands``, ``max_iterations``
-    ironing passes per trial; ``workers`` processes; ``scene`` the simulated world
+    ironing passes per trial; ``workers`` processes; ``run_missing`` false reports only the
+    trials already in ``trials.jsonl``; ``scene`` the simulated world
     (`synth.replay.iron.IroningSceneConfig`), ``controller`` the eq. 5.6 force controller
     (`pipelines.iron.ControllerConfig`; thesis: -20 N, K_f 0.005 (m/s)/N per period in eq. 5.6's velocity form)."""
 
@@ -58,6 +59,7 @@ class IronConfig:
     max_iterations: int = 3
     ironing_bands: list[str] = field(default_factory=lambda: list(PLAN_BANDS))
     workers: int = 2
+    run_missing: bool = True
     scene: IroningSceneConfig = field(default_factory=IroningSceneConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
 

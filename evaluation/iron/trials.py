@@ -227,9 +227,10 @@ def run(cfg):
         return sorted(ss, key=lambda s: s.kind != "ironing")
 
     # everything but the calibrated-band ironing first: it needs the calibration
-    trials.run(longest_first(s for s in todo if s.band != "calibrated"), lambda s: s.key, run_one, args({"thesis": BAND}), c.workers)
+    if c.run_missing:
+        trials.run(longest_first(s for s in todo if s.band != "calibrated"), lambda s: s.key, run_one, args({"thesis": BAND}), c.workers)
     cal_rows = trials.rows([s for s in todo if s.kind == "calibration"], lambda s: s.key)
-    if cal_rows and "calibrated" in c.ironing_bands:
+    if c.run_missing and cal_rows and "calibrated" in c.ironing_bands:
         band = calibrate(cal_rows)["wild_voxel_band"]
         trials.run(longest_first(todo), lambda s: s.key, run_one, args({"thesis": BAND, "calibrated": band}), c.workers)
     run = write_run(trials.out, "iron", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
