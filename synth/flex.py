@@ -147,17 +147,29 @@ class FlexCloth:
         self.forward()
 
     # -- model -------------------------------------------------------------------------------
+    def _flexcomp(self, rest: np.ndarray, contact: str = "") -> str:
+        """The cloth's ``<flexcomp>`` at rest shape ``rest`` (its mesh, mass, edges and
+        bending), with ``contact`` (a ``<contact>`` element) inside."""
+        c = self.cfg
+        pts = " ".join(f"{v:.9g}" for v in rest.ravel())
+        el = " ".join(str(int(i)) for i in self.triangles.ravel())
+        return f"""<flexcomp name="cloth" type="direct" dim="2" point="{pts}" element="{el}" radius="{c.radius:g}" mass="{self.mass:.9g}">
+      <edge equality="true"/>
+      <elasticity young="{c.young:g}" poisson="{c.poisson:g}" thickness="{c.thickness:g}" elastic2d="bend" damping="{c.damping:g}"/>
+      {contact}
+    </flexcomp>"""
+
     def xml(self, rest: np.ndarray) -> str:
         """The MJCF of the world with the cloth at rest shape ``rest``."""
         import mujoco  # noqa: F401  (the import error names the missing package early)
 
         c = self.cfg
         scene, assets, extra = self._parts
-        pts = " ".join(f"{v:.9g}" for v in rest.ravel())
-        el = " ".join(str(int(i)) for i in self.triangles.ravel())
         solref = f"{c.solref[0]:g} {c.solref[1]:g}"
         solimp = " ".join(f"{v:g}" for v in c.solimp)
         cone = f' cone="elliptic" impratio="{c.impratio:g}"' if c.impratio != 1.0 else ""
+        contact = (f'<contact condim="{c.condim}" selfcollide="{"auto" if c.self_collision else "none"}"\n'
+                   f'               friction="{c.friction:g} 0.005 0.0001" solref="{solref}" solimp="{solimp}"/>')  # fmt: skip
         return f"""<mujoco model="laundrylab-flex">
   <option timestep="{c.dt:g}" integrator="discrete" solver="{c.solver}" iterations="{c.iterations}" tolerance="{c.tolerance:g}"{cone}/>
   <size memory="64M"/>
@@ -165,12 +177,7 @@ class FlexCloth:
   <asset>{assets}</asset>
   <worldbody>
     {scene}
-    <flexcomp name="cloth" type="direct" dim="2" point="{pts}" element="{el}" radius="{c.radius:g}" mass="{self.mass:.9g}">
-      <edge equality="true"/>
-      <elasticity young="{c.young:g}" poisson="{c.poisson:g}" thickness="{c.thickness:g}" elastic2d="bend" damping="{c.damping:g}"/>
-      <contact condim="{c.condim}" selfcollide="{"auto" if c.self_collision else "none"}"
-               friction="{c.friction:g} 0.005 0.0001" solref="{solref}" solimp="{solimp}"/>
-    </flexcomp>
+    {self._flexcomp(rest, contact)}
   </worldbody>
   {extra}
 </mujoco>"""
@@ -333,14 +340,9 @@ class FlexCloth:
         inside[inside] = sel[stencil[inside]].all(axis=1)
         if not inside.any():
             return 0
-        c = self.cfg
-        pts = " ".join(f"{v:.9g}" for v in self.nodes().ravel())
-        el = " ".join(str(int(i)) for i in self.triangles.ravel())
-        shape = mujoco.MjModel.from_xml_string(f"""<mujoco><option integrator="discrete"/><worldbody>
-    <flexcomp name="cloth" type="direct" dim="2" point="{pts}" element="{el}" radius="{c.radius:g}" mass="{self.mass:.9g}">
-      <edge equality="true"/>
-      <elasticity young="{c.young:g}" poisson="{c.poisson:g}" thickness="{c.thickness:g}" elastic2d="bend" damping="{c.damping:g}"/>
-    </flexcomp></worldbody></mujoco>""")
+        shape = mujoco.MjModel.from_xml_string(
+            f'<mujoco><option integrator="discrete"/><worldbody>{self._flexcomp(self.nodes())}</worldbody></mujoco>'
+        )
         if shape.nflexedge != m.nflexedge or not np.array_equal(shape.flex_edge, m.flex_edge):
             raise RuntimeError("the heat-set model's edges differ from the cloth's")
         width = m.flex_bending.size // m.nflexedge

@@ -331,11 +331,13 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
 def test_the_drag_probe_parses_scene_overrides_as_their_field_s_type():
     from evaluation.diagnostics.iron_drag import scene_overrides
 
-    cfg = scene_overrides(["engine=mujoco", "flex_sole_stop=0.003", "flex_iterations=20", "sole_half_extents=0.07,0.04,0.01"],
+    cfg = scene_overrides(["engine=mujoco", "flex_sole_stop=0.003", "flex_iterations=20", "sole_half_extents=[0.07,0.04,0.01]"],
                           IroningSceneConfig)  # fmt: skip
     assert (cfg.engine, cfg.flex_sole_stop, cfg.flex_iterations) == ("mujoco", 0.003, 20)
     assert cfg.sole_half_extents == (0.07, 0.04, 0.01)
-    with pytest.raises(SystemExit, match="FIELD one of"):
+    with pytest.raises(SystemExit, match="flex_stop"):
         scene_overrides(["flex_stop=0.003"], IroningSceneConfig)
+    with pytest.raises(SystemExit, match="could not be converted"):
+        scene_overrides(["flex_iterations=many"], IroningSceneConfig)
     with pytest.raises(ValueError, match="flex_sole must be one of"):
         scene_overrides(["flex_sole=disc"], IroningSceneConfig)

@@ -8,7 +8,7 @@ percentile, max).
     python -m evaluation.diagnostics.iron_drag [--index 4] [--force -20] [--law velocity] [--gain K] \
         [--every 2] [--set engine=mujoco flex_sole=rounded ...]
 
-``--set`` takes `IroningSceneConfig` fields (numbers, strings, or tuples written ``a,b,c``).
+``--set`` takes `IroningSceneConfig` fields (tuples written ``[a,b,c]``).
 Measured (docs/iron.md, docs/cloth.md): on PyBullet's cloth the sole reaches the board through
 the cloth and drags the panel along its path instead of flattening the wrinkle.
 """
@@ -16,27 +16,23 @@ the cloth and drags the panel along its path instead of flattening the wrinkle.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import numpy as np
 
 
 def scene_overrides(pairs: list[str], cls):
-    """`cls` (a dataclass) with ``key=value`` overrides, each value parsed as its field's type."""
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for pair in pairs:
-        key, sep, raw = pair.partition("=")
-        if not sep or key not in fields:
-            raise SystemExit(f"--set takes FIELD=VALUE with FIELD one of {sorted(fields)}, got {pair!r}")
-        default = getattr(cls(), key)
-        if isinstance(default, tuple):
-            kwargs[key] = tuple(type(default[0])(v) for v in raw.split(","))
-        elif isinstance(default, bool):
-            kwargs[key] = raw.lower() in ("1", "true", "yes")
-        else:
-            kwargs[key] = type(default)(raw)
-    return cls(**kwargs)
+    """`cls` (a scene dataclass) with ``FIELD=VALUE`` overrides, typed and checked as the
+    evaluate config's scene (`evaluation.config.to_dataclass`); tuples as ``[a,b,c]``."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from evaluation.config import to_dataclass
+
+    try:
+        node = OmegaConf.merge(OmegaConf.structured(cls), OmegaConf.from_dotlist(pairs))
+    except OmegaConfBaseException as e:
+        raise SystemExit(f"--set: {str(e).splitlines()[0]}") from None
+    return to_dataclass(cls, node, "--set")
 
 
 def main(argv: list[str] | None = None) -> None:
