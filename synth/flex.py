@@ -72,11 +72,14 @@ def _keep_warning(msg: str) -> None:
 
 @dataclass(frozen=True)
 class EngineChoice:
-    """The cloth model of a replay scene: ``engine`` "pybullet" (PyBullet's mass-spring cloth,
-    the scene's own physics fields) or "mujoco" (`FlexCloth`, with the ``flex_*`` fields below;
-    the scene's PyBullet cloth fields are then unused, its frictions are kept)."""
+    """The cloth model of a replay scene: ``engine`` "mujoco" (`FlexCloth`, with the ``flex_*``
+    fields below; the scene's PyBullet cloth fields are then unused, its frictions are kept) or
+    "pybullet" (PyBullet's mass-spring cloth, the scene's own physics fields). MuJoCo is the
+    default: it won the cloth bake-off (`evaluation.diagnostics.cloth_bakeoff`: flat folds, a
+    press that glides, bitwise determinism); PyBullet's cloth stays for comparison and is 3-10x
+    cheaper per simulated second."""
 
-    engine: str = "pybullet"
+    engine: str = "mujoco"
     flex_dt: float = 0.002  # s
     flex_radius: float = 0.002  # m: a layer is two radii thick
     flex_young: float = 5e3  # Pa, bending (shell thickness 1 mm)

@@ -70,7 +70,8 @@ def flex_world():
 
     from synth.replay.iron import make_world
 
-    cfg = dataclasses.replace(IroningSceneConfig(), engine="mujoco", flex_edge=0.04)
+    # the box sole on the board: the sensor is checked where the sole meets a solid
+    cfg = dataclasses.replace(IroningSceneConfig(), engine="mujoco", flex_edge=0.04, flex_sole="box", flex_sole_stop=0.0)
     w = make_world(draw_trial(np.random.default_rng(1), 1, cfg), cfg)
     w.settle(0.3)
     yield w
@@ -100,6 +101,15 @@ def test_the_mujoco_scene_s_choices_are_checked():
         IroningSceneConfig(flex_heat_set=-1.0)
     with pytest.raises(ValueError, match="flex_impratio must be >= 1"):
         IroningSceneConfig(flex_impratio=0.5)
+    # the replays' default is the bake-off's choice with the gliding sole; a PyBullet world refuses it
+    cfg = IroningSceneConfig()
+    assert (cfg.engine, cfg.flex_sole, cfg.flex_sole_stop) == ("mujoco", "rounded", 0.0045)
+    with pytest.raises(ValueError, match="IroningWorld needs engine 'pybullet', got 'mujoco'"):
+        IroningWorld(draw_trial(np.random.default_rng(0), 1), cfg)
+    from synth.replay.unfold import SceneConfig, UnfoldWorld
+
+    with pytest.raises(ValueError, match="UnfoldWorld needs engine 'pybullet', got 'mujoco'"):
+        UnfoldWorld(None, SceneConfig())
 
 
 def test_the_rounded_sole_stops_at_the_cloth_s_pressed_thickness_and_heat_sets_what_it_presses():
@@ -307,8 +317,8 @@ def test_harness_rejects_bad_settings_before_running(tmp_path):
 def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     import json
 
-    args = ["iron.perception_trials=1", "iron.calibration_trials=1", "iron.ironing_trials=1", "iron.max_iterations=1",
-            "iron.ironing_bands=[calibrated]"]  # fmt: skip
+    args = ["iron.scene.engine=pybullet", "iron.perception_trials=1", "iron.calibration_trials=1", "iron.ironing_trials=1",
+            "iron.max_iterations=1", "iron.ironing_bands=[calibrated]"]  # fmt: skip
     _evaluate(tmp_path, *args)
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert (tmp_path / "index.html").exists() and (tmp_path / "figure_7_10_calibrated.png").exists()
@@ -323,7 +333,7 @@ def test_harness_runs_perception_and_ironing_trials_and_resumes(tmp_path):
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
     _evaluate(tmp_path, *args)  # everything done: nothing re-run
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
-    _evaluate(tmp_path, *args[:2], "iron.ironing_trials=2", *args[3:], "iron.run_missing=false")  # reports, runs nothing
+    _evaluate(tmp_path, *args[:3], "iron.ironing_trials=2", *args[4:], "iron.run_missing=false")  # reports, runs nothing
     assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
     assert json.loads((tmp_path / "metrics.json").read_text())["table_7_6"]["calibrated"][0]["stop"] == stop
 

@@ -14,6 +14,7 @@ from synth.replay.garments import CATEGORIES, _simple, draw_garment
 from synth.replay.unfold import FlexUnfoldWorld, SceneConfig, UnfoldWorld, make_world
 
 FLEX = dataclasses.replace(SceneConfig(), engine="mujoco", max_edge=0.05)
+PYBULLET = SceneConfig(engine="pybullet")
 
 
 @pytest.mark.parametrize("category", CATEGORIES)
@@ -46,7 +47,7 @@ def test_hoodie_is_dark_and_unsaturated_others_are_coloured():
 
 def test_fold_hides_area_and_layer_map_counts_the_flap_twice():
     g = draw_garment("skirt", np.random.default_rng(1), max_edge=0.05)
-    with UnfoldWorld(g, SceneConfig()) as w:
+    with UnfoldWorld(g, PYBULLET) as w:
         w.settle(0.3)
         flat = w.coverage()
         assert flat == pytest.approx(1.0, abs=0.03)  # the rasterised top view matches the outline's area
@@ -105,7 +106,7 @@ def test_a_mujoco_trial_gives_the_same_row_twice():
 
 def test_trial_runs_are_deterministic_in_fresh_processes_and_tables_count_them():
     spec = TrialSpec("skirt", 0, "colour", "ours", 0, 1)
-    rows = list(pool_map(run_one, [(spec, SceneConfig(), False, "trapezoidal", 3)] * 2, 2))
+    rows = list(pool_map(run_one, [(spec, PYBULLET, False, "trapezoidal", 3)] * 2, 2))
     a, b = (dict(r) for r in rows)
     for r in (a, b):
         r.pop("seconds")
@@ -259,7 +260,7 @@ def test_harness_rejects_unknown_categories_variants_and_methods(tmp_path):
 def test_harness_writes_the_tables_and_overlays_and_resumes(tmp_path):
     import json
 
-    args = ["unfold.categories=[skirt]", "unfold.trials_7_3=1", "unfold.trials_7_4=0", "unfold.workers=2"]
+    args = ["unfold.scene.engine=pybullet", "unfold.categories=[skirt]", "unfold.trials_7_3=1", "unfold.trials_7_4=0", "unfold.workers=2"]
     _evaluate(tmp_path, *args)
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert (tmp_path / "index.html").exists() and (tmp_path / "overlays.png").exists()

@@ -1,5 +1,5 @@
 """Probe of the ironing controller's z law on the simulated contact (not a speed benchmark):
-the first pass of the harness's ironing trial ``--index`` (thesis band, the replay's controller
+the first pass of the harness's ironing trial ``--index`` in PyBullet's scene (thesis band, the replay's controller
 settings) once per ``force_law`` of `pipelines.iron.ControllerConfig`, each in a fresh scene,
 printing the pressing force while following (mean, std, 1st-99th percentiles), whether the path
 was completed, and the deepest node below the board top.
@@ -23,7 +23,7 @@ def run(index: int, law: str, gain: float, force: float) -> dict:
     from pipelines.iron import ControllerConfig, IroningController, plan_ironing
     from synth.replay.iron import IroningSceneConfig
 
-    scene = IroningSceneConfig()
+    scene = IroningSceneConfig(engine="pybullet")
     # the replay's controller settings (configs/task/iron.yaml: a 3 cm approach)
     cfg = ControllerConfig(force_law=law, force_gain=gain, target_force=force, approach_height=0.03)
     n = IronConfig().ironing_trials

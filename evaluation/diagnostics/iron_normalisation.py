@@ -1,5 +1,5 @@
 """Probe of eq. 5.5's min-max normalisation (not a speed benchmark): table 7.5's perception
-trial ``--index`` scanned over each board collision depth given, its exact WiLD values on the
+trial ``--index`` in PyBullet's scene, scanned over each board collision depth given, its exact WiLD values on the
 segmented garment, their extremes and 1st/99th percentiles, and the JSI of the thesis band's
 mask against the ground truth after min-max normalisation (the thesis's) and after
 normalising between the 1st and 99th percentiles.
@@ -14,7 +14,6 @@ from 0.50 to 0.23, while the percentile-normalised JSI stayed at 0.36.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import numpy as np
 
@@ -31,7 +30,7 @@ def main(argv: list[str] | None = None) -> None:
     from synth.replay.iron import IroningSceneConfig
 
     for depth in a.board_depths:
-        scene = dataclasses.replace(IroningSceneConfig(), board_collision_depth=depth)
+        scene = IroningSceneConfig(engine="pybullet", board_collision_depth=depth)
         world, rng = world_for(IronSpec("perception", a.index, 1 if a.index < 5 else 2, 0), scene)
         try:
             scan = world.scan(rng)

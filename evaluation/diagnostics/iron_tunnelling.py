@@ -1,5 +1,5 @@
 """Physics probe of the ironing scene (not a speed benchmark): replays the harness's ironing
-trial ``--index`` (scan, plan, pass, settle, as `evaluation.iron.trials.ironing_trial`) and prints,
+trial ``--index`` in PyBullet's scene (scan, plan, pass, settle, as `evaluation.iron.trials.ironing_trial`) and prints,
 every simulated second of a pass and every 0.05 s of the settle after it, how many garment
 nodes lie inside the board's outline below its top and how deep the deepest is; on a physics
 failure, where the offending nodes are (depth, distance inside the outline) and where the sole is.
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     from synth.replay.iron import IroningSceneConfig, IroningWorld
     from synth.world import PhysicsFailure
 
-    scene = IroningSceneConfig()
+    scene = IroningSceneConfig(engine="pybullet")
     if a.board_depth is not None:
         scene = dataclasses.replace(scene, board_collision_depth=a.board_depth)
     band = tuple(a.band) if a.band else BAND

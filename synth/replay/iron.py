@@ -109,13 +109,14 @@ class IroningSceneConfig(EngineChoice):
     # with "mujoco": the sole's solid, "box", "ellipsoid" (the same half extents; its bottom
     # curves up to the edges) or "rounded" (the box with its four bottom edges rounded to the
     # radius of its half height: a flat bottom of (hx - hz) x (hy - hz) and a curved rim that a
-    # ridge ahead slides under)
-    flex_sole: str = "box"
+    # ridge ahead slides under; the default: a box's rim ploughs the cloth ahead of it)
+    flex_sole: str = "rounded"
     # with "mujoco", m: 0, the sole collides with the board itself; > 0, with a stop this high
     # above the board's top instead (the cloth's pressed thickness, what a real fabric's
     # compression stiffness does: MuJoCo's contacts of gram-light vertices let a 1.4 kg sole
-    # squeeze into the 2-radius layer, and a sole below the layer's top ploughs it along)
-    flex_sole_stop: float = 0.0
+    # squeeze into the 2-radius layer, and a sole below the layer's top ploughs it along; 4.5 mm
+    # with the rounded sole moved the cloth 0.2 mm in the drag probe, 3-4 mm 27-37 mm: docs/cloth.md)
+    flex_sole_stop: float = 0.0045
     # with "mujoco", s: 0 off; > 0, every this long during a pass the vertices under the sole
     # (within its outline, within one radius of its bottom) take their current shape as their
     # bending reference (`synth.flex.FlexCloth.set_bending_rest`: the hot sole heat-sets them)
@@ -207,9 +208,13 @@ class Scan:
 
 
 class IroningWorld(ClothWorld):
-    """One ironing scene in a fresh PyBullet connection (files in a private temp dir)."""
+    """One ironing scene in a fresh PyBullet connection (files in a private temp dir); ``cfg``
+    must say engine "pybullet" (default: `IroningSceneConfig` with it)."""
 
-    def __init__(self, trial: IroningTrial, cfg: IroningSceneConfig = IroningSceneConfig()):
+    def __init__(self, trial: IroningTrial, cfg: IroningSceneConfig | None = None):
+        cfg = IroningSceneConfig(engine="pybullet") if cfg is None else cfg
+        if cfg.engine != "pybullet":
+            raise ValueError(f"IroningWorld needs engine 'pybullet', got {cfg.engine!r} (make_world picks the world of the engine)")
         super().__init__(cfg, "laundrylab-iron-")
         pb, c, self.trial = self.pb, self.cid, trial
         floor_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[3, 3, 0.05], physicsClientId=c)

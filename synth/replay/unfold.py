@@ -79,9 +79,13 @@ def make_world(garment: Garment, cfg: SceneConfig = SceneConfig()) -> UnfoldWorl
 
 
 class UnfoldWorld(ClothWorld):
-    """One garment on the table in a fresh PyBullet connection (files in a private temp dir)."""
+    """One garment on the table in a fresh PyBullet connection (files in a private temp dir);
+    ``cfg`` must say engine "pybullet" (default: `SceneConfig` with it)."""
 
-    def __init__(self, garment: Garment, cfg: SceneConfig = SceneConfig()):
+    def __init__(self, garment: Garment, cfg: SceneConfig | None = None):
+        cfg = SceneConfig(engine="pybullet") if cfg is None else cfg
+        if cfg.engine != "pybullet":
+            raise ValueError(f"UnfoldWorld needs engine 'pybullet', got {cfg.engine!r} (make_world picks the world of the engine)")
         super().__init__(cfg, "laundrylab-unfold-")
         pb, c, self.garment = self.pb, self.cid, garment
         hx, hy = cfg.table_half_extents
