@@ -280,3 +280,20 @@ def test_stage_table_shows_the_thesis_values_of_the_categories_run():
     ours = {"columns": ["pants", "hoodie", "all"], "segmentation": [100.0, 50.0, 75.0]}
     t = render("t", ours, THESIS_TABLE_7_3["colour"])
     assert t.rows == [["segmentation", 100.0, 50.0, 75.0], ["segmentation, thesis (real robot)", 80, 20, 83.3]]
+
+
+def test_the_crease_probe_splits_the_clustering_stage_by_the_highest_region_s_size(tmp_path):
+    from evaluation.diagnostics.unfold_crease import main, sliver_stats
+
+    def row(variant, method, share, on_fold, error=""):
+        return {"spec": {"variant": variant, "method": method}, "error": error, "highest_on_fold": on_fold,
+                "observations": [{"highest_region_share": share}]}  # fmt: skip
+
+    rows = [row("3d", "thesis", 0.01, 0.0), row("3d", "thesis", 0.005, 1.0), row("3d", "thesis", 0.3, 0.9),
+            row("3d", "ours", 0.01, 0.0), row("3d", "thesis", 0.01, 0.0, error="PhysicsFailure: x"),
+            row("colour", "thesis", 0.2, 0.4)]  # fmt: skip
+    s = sliver_stats(rows)
+    assert s["3d"] == {"trials": 3, "share_median": 0.01, "sliver_share": 2 / 3, "clustering_sliver": 0.5, "clustering_rest": 1.0}
+    assert s["colour"]["clustering_sliver"] is None and s["colour"]["clustering_rest"] == 0.0
+    with pytest.raises(SystemExit, match="trials.jsonl is missing"):
+        main([str(tmp_path)])
