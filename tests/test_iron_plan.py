@@ -148,3 +148,15 @@ def test_a_bare_board_and_colours_out_of_range_are_refused():
         plan_ironing(pts, cols.astype(np.int64))
     plan = plan_ironing(pts, cols.astype(np.float64) / 255)  # floats in [0, 1] are accepted
     assert plan.segmentation.garment[garment].mean() > 0.95
+
+
+def test_on_the_descriptor_s_own_values_a_flat_sheet_scores_zero_and_a_ridge_does_not():
+    # min-max normalisation stretches any scan's values over [0, 1], so a flat sheet still
+    # flags points in the band; the raw descriptor is 1 on a plane
+    pts, cols, _ = ridge_scene(height=0.0)
+    flat_minmax, flat_raw = plan_ironing(pts, cols), plan_ironing(pts, cols, normalise="none")
+    assert flat_minmax.wrinkleness > 0.05 and len(flat_minmax.waypoints) > 0
+    assert flat_raw.wrinkleness == 0 and len(flat_raw.waypoints) == 0
+    pts, cols, _ = ridge_scene()
+    ridge = plan_ironing(pts, cols, normalise="none")
+    assert ridge.wrinkleness > 0.01 and len(ridge.waypoints) >= 5 and np.abs(ridge.waypoints[:, 1]).max() < 0.05

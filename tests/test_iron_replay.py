@@ -351,3 +351,15 @@ def test_the_drag_probe_parses_scene_overrides_as_their_field_s_type():
         scene_overrides(["flex_iterations=many"], IroningSceneConfig)
     with pytest.raises(ValueError, match="flex_sole must be one of"):
         scene_overrides(["flex_sole=disc"], IroningSceneConfig)
+
+
+def test_the_raw_plan_band_plans_on_the_descriptor_s_own_values_and_zero_wrinkleness_is_the_stop(monkeypatch):
+    seen = []
+    monkeypatch.setattr(itr, "ironing_trial", lambda spec, scene, n, ctl, band, normalise: seen.append((band, normalise)) or {})
+    bands = {"thesis": (0.4, 0.95), "raw": (0.4, 0.95), "calibrated": (0.0, 0.8)}
+    for b in ("thesis", "raw", "calibrated"):
+        itr.run_one((itr.IronSpec("ironing", 0, 1, 0, b), None, 1, None, bands))
+    assert seen == [((0.4, 0.95), "minmax"), ((0.4, 0.95), "none"), ((0.0, 0.8), "minmax")]
+    row = {"footprint_ratio": 1.0}
+    assert itr._stop_reason(row, 0, 0.0) == "zero wrinkleness"  # nothing flagged: no path either, the thesis's stop
+    assert itr._stop_reason(row, 0, 0.1) == "no path" and itr._stop_reason(row, 3, 0.1) == "iteration limit"

@@ -4,7 +4,10 @@ its protocol.
 Words: the *WiLD band* (low, high) is eq. 5.5's window on the normalised WiLD value that flags
 a wrinkle (the thesis's is `pipelines.iron.path.BAND`, (0.4, 0.95)); `BAND_GRID` is the grid of
 candidate bands searched by the calibration; a *plan band* (``iron.ironing_bands``, a row's
-``spec.band``) names which band an ironing trial plans with: ``thesis`` or ``calibrated``.
+``spec.band``) names which band and normalisation an ironing trial plans and stops with:
+``thesis`` (the thesis's band, min-max normalised), ``calibrated`` (the band calibrated on the
+calibration trials, min-max normalised) or ``raw`` (ours: the thesis's band on the descriptor's
+own values, `pipelines.iron.path.normalisation_bounds` "none").
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ from evaluation.config import EvaluateConfig, check_base, require, to_dataclass
 from pipelines.iron import ControllerConfig
 from synth.replay.iron import IroningSceneConfig
 
-PLAN_BANDS = ("thesis", "calibrated")
+PLAN_BANDS = ("thesis", "calibrated", "raw")
+#: the normalisation (`pipelines.iron.path.NORMALISATIONS`) each plan band plans with
+PLAN_NORMALISE = {"thesis": "minmax", "calibrated": "minmax", "raw": "none"}
 KINDS = ("perception", "calibration", "ironing", "flat")
 SEED_OFFSET = {"perception": 0, "calibration": 10_000, "ironing": 20_000, "flat": 30_000}
 RSD_THRESHOLD = 0.05  # m: RSD flags a wrinkle where r_min is below it (half the plane radius; the thesis gives no value)

@@ -44,11 +44,14 @@ def _fmt(v, f: str) -> str:
     return "" if v is None else format(v, f)
 
 
+RAW_NOTE = " (the thesis's band on the descriptor's own values, not normalised)"
+
+
 def table_7_6(rows: list[dict], flat: dict | None, band: str) -> Table:
     t = Table(["trial", "wrinkles", "iteration", "wrinkleness", "GT wrinkle share", "wrinkle height cm", "perception s", "ironing wall s",
                "simulated s", "force N (mean +- std)", "sole on board %", "node into board mm", "footprint % of first",
                "nodes off board % (sim)"],
-              title=f"Table 7.6, {band} WiLD band")  # fmt: skip
+              title=f"Table 7.6, {band} WiLD band{RAW_NOTE if band == 'raw' else ''}")  # fmt: skip
     for r in rows:
         s = r["spec"]
         for i in r.get("iterations", []):
@@ -65,7 +68,11 @@ def table_7_6(rows: list[dict], flat: dict | None, band: str) -> Table:
         if stop:
             t.add([s["index"], s["wrinkles"], "stop", stop, *[""] * 10])
     notes = []
-    if flat and not flat["error"]:
+    if flat and not flat["error"] and band == "raw":
+        if "plan_wrinkleness_raw" in flat:
+            notes.append(f"Flat panel (no wrinkle): wrinkleness {flat['plan_wrinkleness_raw']:.3f} on the descriptor's own values, "
+                         f"ground-truth wrinkle points {flat['truth_points']}.")  # fmt: skip
+    elif flat and not flat["error"]:
         notes.append(f"Flat panel (no wrinkle): wrinkleness {flat['plan_wrinkleness']:.3f} (the metric's floor with min-max "
                      f"normalisation), ground-truth wrinkle points {flat['truth_points']}.")  # fmt: skip
     th = THESIS_TABLE_7_6
@@ -130,7 +137,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
     figures = []
     for band, sel in metrics["table_7_6"].items():
         tabs.append(table_7_6(sel, flat, band))
-        shown = BAND if band == "thesis" else tuple(metrics["calibration"]["wild_voxel_band"])
+        shown = tuple(metrics["calibration"]["wild_voxel_band"]) if band == "calibrated" else BAND
         figure_7_10(sel, out / f"figure_7_10_{band}.png", f"{band} band {tuple(shown)}")
         figures.append((f"Figure 7.10 ({band} band): wrinkleness per iteration", f"<p><img src='figure_7_10_{band}.png'></p>"))
     sections += [(t.title, t.html()) for t in tabs] + figures

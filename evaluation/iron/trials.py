@@ -33,7 +33,17 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from evaluation.iron.config import BAND_GRID, FOOTPRINT_LIMIT, RSD_GRID, RSD_THRESHOLD, SEED_OFFSET, WILD_NAMES, grid_key, threshold_key
+from evaluation.iron.config import (
+    BAND_GRID,
+    FOOTPRINT_LIMIT,
+    PLAN_NORMALISE,
+    RSD_GRID,
+    RSD_THRESHOLD,
+    SEED_OFFSET,
+    WILD_NAMES,
+    grid_key,
+    threshold_key,
+)
 from pipelines.iron import ControllerConfig, IroningController, plan_ironing, rsd, wild
 from pipelines.iron.path import BAND, wrinkle_mask
 from pipelines.iron.plan import board_frame_points
@@ -111,6 +121,7 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
     t0 = time.perf_counter()
     plan = plan_ironing(scan.points, scan.colors, method="voxel")
     t_plan = time.perf_counter() - t0
+    raw = plan_ironing(scan.points, scan.colors, method="voxel", normalise=PLAN_NORMALISE["raw"])  # the "raw" plan band's score
     g = plan.segmentation.garment
     local, vp = board_frame_points(scan.points[g], plan.segmentation.board)
     values, seconds = {}, {}
@@ -131,22 +142,23 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
     return {"spec": asdict(spec), "points": int(len(scan.points)), "garment_points": int(g.sum()),
             "segmentation_iou": jsi(g, scan.garment), "truth_points": int(truth.sum()), "wrinkle_height_m": height,
             "jsi": scores, "exact_vs_voxel_jsi": exact_vs_voxel, "grid": grid, "seconds": {**seconds, "plan_ironing": t_plan},
-            "plan_wrinkleness": plan.wrinkleness, "error": ""}  # fmt: skip
+            "plan_wrinkleness": plan.wrinkleness, "plan_wrinkleness_raw": raw.wrinkleness, "error": ""}  # fmt: skip
 
 
 def _stop_reason(row: dict, waypoints: int, wrinkleness: float) -> str:
     if row["footprint_ratio"] < FOOTPRINT_LIMIT:
         return "garment displaced"
+    if wrinkleness == 0:  # no wrinkle between the thresholds, so no path either: the thesis's stop
+        return "zero wrinkleness"
     if waypoints == 0:
         return "no path"
-    if wrinkleness == 0:
-        return "zero wrinkleness"
     return "iteration limit"
 
 
 def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int, controller: ControllerConfig,
-                  band=BAND) -> dict:  # fmt: skip
-    """Table 7.6: scan, plan, iron, until no path, zero wrinkleness, ``max_iterations``, the
+                  band=BAND, normalise: str = "minmax") -> dict:  # fmt: skip
+    """Table 7.6: scan, plan (``band`` and ``normalise`` as `pipelines.iron.plan_ironing`'s), iron,
+    until no path, zero wrinkleness, ``max_iterations``, the
     garment's footprint in the scan shrunk below `FOOTPRINT_LIMIT` of the first's, or the
     perception failing on a rescan; the row's ``stop`` says which."""
     world, rng = world_for(spec, scene)
@@ -156,7 +168,7 @@ def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int
             t0 = time.perf_counter()
             scan = world.scan(rng)
             try:
-                plan = plan_ironing(scan.points, scan.colors, band=band)
+                plan = plan_ironing(scan.points, scan.colors, band=band, normalise=normalise)
             except ValueError as e:  # the first scan's failure is the trial's error; a rescan's, what the robot sees
                 if it == 0:
                     raise
@@ -190,12 +202,13 @@ def ironing_trial(spec: IronSpec, scene: IroningSceneConfig, max_iterations: int
 
 
 def run_one(args) -> dict:
-    """One trial in a worker: ``(spec, scene, max_iterations, controller, plan bands by name)``."""
+    """One trial in a worker: ``(spec, scene, max_iterations, controller, plan bands by name)``, a
+    plan band's value its (low, high) band (normalised as `PLAN_NORMALISE` says)."""
     spec, scene, max_iterations, controller, bands = args
     t0 = time.perf_counter()
     try:
         if spec.kind == "ironing":
-            row = ironing_trial(spec, scene, max_iterations, controller, tuple(bands[spec.band]))
+            row = ironing_trial(spec, scene, max_iterations, controller, tuple(bands[spec.band]), PLAN_NORMALISE[spec.band])
         else:
             row = perception_trial(spec, scene)
     except PhysicsFailure as e:
@@ -228,10 +241,11 @@ def run(cfg):
 
     # everything but the calibrated-band ironing first: it needs the calibration
     if c.run_missing:
-        trials.run(longest_first(s for s in todo if s.band != "calibrated"), lambda s: s.key, run_one, args({"thesis": BAND}), c.workers)
+        first = longest_first(s for s in todo if s.band != "calibrated")
+        trials.run(first, lambda s: s.key, run_one, args({"thesis": BAND, "raw": BAND}), c.workers)
     cal_rows = trials.rows([s for s in todo if s.kind == "calibration"], lambda s: s.key)
     if c.run_missing and cal_rows and "calibrated" in c.ironing_bands:
         band = calibrate(cal_rows)["wild_voxel_band"]
-        trials.run(longest_first(todo), lambda s: s.key, run_one, args({"thesis": BAND, "calibrated": band}), c.workers)
+        trials.run(longest_first(todo), lambda s: s.key, run_one, args({"thesis": BAND, "raw": BAND, "calibrated": band}), c.workers)
     run = write_run(trials.out, "iron", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
     return report.build(trials.out, trials.rows(todo, lambda s: s.key), run)

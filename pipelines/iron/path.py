@@ -27,7 +27,7 @@ RESOLUTION = 0.005
 DILATE, ERODE = 3, 11
 
 
-NORMALISATIONS = ("minmax", "percentile")
+NORMALISATIONS = ("minmax", "percentile", "none")
 #: percentiles that bound the "percentile" normalisation
 PERCENTILES = (1.0, 99.0)
 
@@ -39,14 +39,19 @@ def check_normalise(normalise: str) -> None:
 
 def normalisation_bounds(values: np.ndarray, normalise: str = "minmax") -> tuple[float, float] | None:
     """(low, high) WiLD values that map to 0 and 1: ``normalise`` "minmax" (the thesis: the
-    extreme values) or "percentile" (ours: the 1st and 99th percentiles, unclipped, so that one
+    extreme values), "percentile" (ours: the 1st and 99th percentiles, unclipped, so that one
     outlying point cannot move the band: in the replay one point at WiLD 0.16, the next at 0.35,
-    moved a scan's JSI from 0.50 to 0.23; docs/iron.md). None when no value is finite."""
+    moved a scan's JSI from 0.50 to 0.23; docs/iron.md) or "none" (ours: (0, 1), the band on
+    the descriptor's own values, 1 on a plane: a flat garment flags nothing, so eq. 7.7's
+    wrinkleness can reach zero, which no normalisation over the scan allows). None when no
+    value is finite."""
     check_normalise(normalise)
     v = np.asarray(values, float)
     ok = np.isfinite(v)
     if not ok.any():
         return None
+    if normalise == "none":
+        return 0.0, 1.0
     if normalise == "minmax":
         return float(v[ok].min()), float(v[ok].max())
     lo, hi = np.percentile(v[ok], PERCENTILES)
