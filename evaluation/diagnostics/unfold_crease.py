@@ -14,7 +14,7 @@ benchmark). Two parts:
   highest node, the heightmap's extremes, the highest region's cells and where they lie in the
   true layer map, and the median height of one- and two-layer cells (m above the table).
 
-      python -m evaluation.diagnostics.unfold_crease --trial pants 1 [--engine mujoco]
+      python -m evaluation.diagnostics.unfold_crease --trial pants 1 [--engine mujoco] [--max-edge 0.05]
 
 Measured (docs/cloth.md, "Why the thesis's clustering falls on MuJoCo").
 """
@@ -64,7 +64,7 @@ def report_folders(folders: list[str], sliver: float) -> None:
                   f"the rest {_fmt(s['clustering_rest'])}")  # fmt: skip
 
 
-def trace_trial(category: str, index: int, engine: str, seed: int = 0) -> None:
+def trace_trial(category: str, index: int, engine: str, seed: int = 0, max_edge: float | None = None) -> None:
     from evaluation.unfold import trials as T
     from synth.replay.garments import CATEGORIES, draw_garment
     from synth.replay.unfold import SceneConfig, make_world
@@ -74,7 +74,7 @@ def trace_trial(category: str, index: int, engine: str, seed: int = 0) -> None:
     folds = T.fold_counts(5, 20)[index] if 0 <= index < 20 else None
     if folds is None:
         raise SystemExit(f"--trial: index must be in 0..19 (table 7.4's trials), got {index}")
-    scene = SceneConfig(engine=engine)
+    scene = SceneConfig(engine=engine) if max_edge is None else SceneConfig(engine=engine, max_edge=max_edge)
     cat = CATEGORIES.index(category)
     rng = np.random.default_rng([seed, cat, index])  # as `evaluation.unfold.trials.run_trial`
     garment = draw_garment(category, rng, max_edge=scene.max_edge)
@@ -83,7 +83,8 @@ def trace_trial(category: str, index: int, engine: str, seed: int = 0) -> None:
         for _ in range(folds):
             w.fold(float(rng.uniform(0, 360)), float(rng.uniform(0.25, 0.45)))
         z = w.nodes()[:, 2]
-        print(f"{category} {index} ({folds} fold(s), {engine}): highest node {1000 * z.max():.1f} mm, "
+        print(f"{category} {index} ({folds} fold(s), {engine}, {len(garment.vertices)} nodes at <= {100 * scene.max_edge:g} cm): "
+              f"highest node {1000 * z.max():.1f} mm, "
               f"99th pct {1000 * np.percentile(z, 99):.1f} mm")
         for variant in ("colour", "3d"):
             plan, wfi, _ = T.observe(w, variant, "thesis", np.random.default_rng([seed, cat, index, 1]))
@@ -103,12 +104,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sliver", type=float, default=0.02, help="share of the garment below which a region is a sliver")
     ap.add_argument("--trial", nargs=2, metavar=("CATEGORY", "INDEX"))
     ap.add_argument("--engine", default="mujoco")
+    ap.add_argument("--max-edge", type=float, default=None, help="m, the garment mesh's longest edge (default: the scene's)")
     a = ap.parse_args(argv)
     if not a.reports and not a.trial:
         ap.error("give report folders, --trial CATEGORY INDEX, or both")
     report_folders(a.reports, a.sliver)
     if a.trial:
-        trace_trial(a.trial[0], int(a.trial[1]), a.engine)
+        trace_trial(a.trial[0], int(a.trial[1]), a.engine, max_edge=a.max_edge)
 
 
 if __name__ == "__main__":
