@@ -121,7 +121,8 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
     t0 = time.perf_counter()
     plan = plan_ironing(scan.points, scan.colors, method="voxel")
     t_plan = time.perf_counter() - t0
-    raw = plan_ironing(scan.points, scan.colors, method="voxel", normalise=PLAN_NORMALISE["raw"])  # the "raw" plan band's score
+    # the flat panel's score under the "raw" plan band (the floor its table reports)
+    raw = plan_ironing(scan.points, scan.colors, method="voxel", normalise=PLAN_NORMALISE["raw"]) if spec.kind == "flat" else None
     g = plan.segmentation.garment
     local, vp = board_frame_points(scan.points[g], plan.segmentation.board)
     values, seconds = {}, {}
@@ -142,7 +143,8 @@ def perception_trial(spec: IronSpec, scene: IroningSceneConfig) -> dict:
     return {"spec": asdict(spec), "points": int(len(scan.points)), "garment_points": int(g.sum()),
             "segmentation_iou": jsi(g, scan.garment), "truth_points": int(truth.sum()), "wrinkle_height_m": height,
             "jsi": scores, "exact_vs_voxel_jsi": exact_vs_voxel, "grid": grid, "seconds": {**seconds, "plan_ironing": t_plan},
-            "plan_wrinkleness": plan.wrinkleness, "plan_wrinkleness_raw": raw.wrinkleness, "error": ""}  # fmt: skip
+            "plan_wrinkleness": plan.wrinkleness, "error": "",
+            **({"plan_wrinkleness_raw": raw.wrinkleness} if raw is not None else {})}  # fmt: skip
 
 
 def _stop_reason(row: dict, waypoints: int, wrinkleness: float) -> str:
@@ -240,12 +242,13 @@ def run(cfg):
         return sorted(ss, key=lambda s: s.kind != "ironing")
 
     # everything but the calibrated-band ironing first: it needs the calibration
+    fixed = {"thesis": BAND, "raw": BAND}  # the plan bands that need no calibration
     if c.run_missing:
         first = longest_first(s for s in todo if s.band != "calibrated")
-        trials.run(first, lambda s: s.key, run_one, args({"thesis": BAND, "raw": BAND}), c.workers)
+        trials.run(first, lambda s: s.key, run_one, args(fixed), c.workers)
     cal_rows = trials.rows([s for s in todo if s.kind == "calibration"], lambda s: s.key)
     if c.run_missing and cal_rows and "calibrated" in c.ironing_bands:
         band = calibrate(cal_rows)["wild_voxel_band"]
-        trials.run(longest_first(todo), lambda s: s.key, run_one, args({"thesis": BAND, "raw": BAND, "calibrated": band}), c.workers)
+        trials.run(longest_first(todo), lambda s: s.key, run_one, args({**fixed, "calibrated": band}), c.workers)
     run = write_run(trials.out, "iron", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
     return report.build(trials.out, trials.rows(todo, lambda s: s.key), run)
