@@ -10,8 +10,8 @@ import pytest
 from evaluation.harness import pool_map
 from evaluation.unfold.metrics import stage_table
 from evaluation.unfold.trials import TrialSpec, fold_counts, run_one, trial_specs
-from synth.replay.garments import CATEGORIES, _simple, draw_garment
-from synth.replay.unfold import FlexUnfoldWorld, SceneConfig, UnfoldWorld, make_world
+from synth.replay.garments import CATEGORIES, _simple, draw_garment, refine_near
+from synth.replay.unfold import FlexUnfoldWorld, SceneConfig, UnfoldWorld, crease_distance, ideal_folds, make_world
 
 FLEX = dataclasses.replace(SceneConfig(), engine="mujoco", max_edge=0.05)
 PYBULLET = SceneConfig(engine="pybullet")
@@ -31,6 +31,37 @@ def test_outlines_are_simple_polygons_and_meshes_cover_them(category):
         assert edges.max() < 0.05 * 1.6
     with pytest.raises(ValueError, match="category must be one of"):
         draw_garment("sock", np.random.default_rng(0))
+
+
+def _areas(v, t):
+    e1, e2 = v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]
+    return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def test_a_mesh_refined_along_a_line_is_fine_there_coarse_elsewhere_and_covers_the_same_outline():
+    g = draw_garment("pants", np.random.default_rng(3), max_edge=0.05)  # concave: two legs
+    v, t = refine_near(g.vertices, g.triangles, lambda c: np.abs(c[:, 1] - 0.1), 0.01, 0.02, 0.05)
+    a = _areas(v, t)
+    assert (a > 0).all() and a.sum() == pytest.approx(g.area, rel=1e-9)  # the gap between the legs stays out
+    centre = np.abs(v[t].mean(axis=1)[:, 1] - 0.1)
+    edge = np.sqrt(4 * a / np.sqrt(3))  # the equilateral edge of each triangle's area
+    assert edge[centre < 0.015].max() < 0.012 and np.median(edge[centre > 0.1]) > 0.03
+    assert len(v) > 2 * len(g.vertices)
+    with pytest.raises(ValueError, match="fine_edge must be in"):
+        refine_near(g.vertices, g.triangles, lambda c: c[:, 0], 0.08, 0.02, 0.05)
+
+
+def test_predicted_creases_are_the_ideal_folds_lines_in_the_garment():
+    square = np.array([[x, y] for x in np.linspace(-0.2, 0.2, 41) for y in np.linspace(-0.2, 0.2, 41)])
+    (n1, s1), (n2, s2) = ideal_folds(square, [(0.0, 0.25), (90.0, 0.5)])
+    assert n1 == pytest.approx([1, 0]) and s1 == pytest.approx(0.1)  # a quarter of x's 0.4 m extent beyond x = 0.1
+    assert n2 == pytest.approx([0, 1], abs=1e-12) and s2 == pytest.approx(0.0)  # the folded square still spans y -0.2..0.2
+    d = crease_distance(square, [(0.0, 0.25), (90.0, 0.5)])
+    pts = np.array([[0.1, 0.15], [0.15, 0.0], [-0.1, 0.05], [0.18, 0.02]])
+    # on the first crease; on the second; 5 cm from the second; (0.18, 0.02) lands at (0.02, 0.02) after the first fold
+    assert d(pts) == pytest.approx([0.0, 0.0, 0.05, 0.02])
+    with pytest.raises(ValueError, match="crease_edge must be"):
+        SceneConfig(crease_edge=0.2)
 
 
 def test_hoodie_is_dark_and_unsaturated_others_are_coloured():

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -64,24 +65,32 @@ def report_folders(folders: list[str], sliver: float) -> None:
                   f"the rest {_fmt(s['clustering_rest'])}")  # fmt: skip
 
 
-def trace_trial(category: str, index: int, engine: str, seed: int = 0, max_edge: float | None = None) -> None:
+def trace_trial(category: str, index: int, engine: str, seed: int = 0, max_edge: float | None = None, crease_edge: float = 0.0) -> None:
     from evaluation.unfold import trials as T
-    from synth.replay.garments import CATEGORIES, draw_garment
-    from synth.replay.unfold import SceneConfig, make_world
+    from synth.replay.garments import CATEGORIES
+    from synth.replay.unfold import SceneConfig, ideal_folds, make_world
 
     if category not in CATEGORIES:
         raise SystemExit(f"--trial: category must be one of {CATEGORIES}, got {category!r}")
     folds = T.fold_counts(5, 20)[index] if 0 <= index < 20 else None
     if folds is None:
         raise SystemExit(f"--trial: index must be in 0..19 (table 7.4's trials), got {index}")
-    scene = SceneConfig(engine=engine) if max_edge is None else SceneConfig(engine=engine, max_edge=max_edge)
+    scene = SceneConfig(engine=engine, **({} if max_edge is None else {"max_edge": max_edge}),
+                        **({"crease_edge": crease_edge} if crease_edge else {}))  # fmt: skip
     cat = CATEGORIES.index(category)
-    rng = np.random.default_rng([seed, cat, index])  # as `evaluation.unfold.trials.run_trial`
-    garment = draw_garment(category, rng, max_edge=scene.max_edge)
+    garment, fold_params = T.draw_trial(category, index, seed, folds, scene)  # as `evaluation.unfold.trials.run_trial`
+    t0 = time.perf_counter()
     with make_world(garment, scene) as w:
         w.settle(0.3)
-        for _ in range(folds):
-            w.fold(float(rng.uniform(0, 360)), float(rng.uniform(0.25, 0.45)))
+        lines = [w.fold(normal_deg, flap) for normal_deg, flap in fold_params]
+        ideal = [s for _, s in ideal_folds(garment.vertices, fold_params)]
+        x = w.nodes()
+        last = lines[-1]
+        nrm = np.array([np.cos(np.radians(last["normal_deg"])), np.sin(np.radians(last["normal_deg"]))])
+        near = np.abs(x[:, :2] @ nrm - last["line_offset_m"]) < 0.04
+        print(f"  set-up {time.perf_counter() - t0:.0f} s wall; fold line offsets (m) simulated "
+              f"{[round(ln['line_offset_m'], 4) for ln in lines]}, ideal {[round(v, 4) for v in ideal]}; "
+              f"the last crease's highest node (within 4 cm of its line) {1000 * x[near, 2].max():.1f} mm")  # fmt: skip
         z = w.nodes()[:, 2]
         print(f"{category} {index} ({folds} fold(s), {engine}, {len(garment.vertices)} nodes at <= {100 * scene.max_edge:g} cm): "
               f"highest node {1000 * z.max():.1f} mm, "
@@ -105,12 +114,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--trial", nargs=2, metavar=("CATEGORY", "INDEX"))
     ap.add_argument("--engine", default="mujoco")
     ap.add_argument("--max-edge", type=float, default=None, help="m, the garment mesh's longest edge (default: the scene's)")
+    ap.add_argument("--crease-edge", type=float, default=0.0, help="m, the mesh's edge along the scripted folds' creases (0: uniform)")
     a = ap.parse_args(argv)
     if not a.reports and not a.trial:
         ap.error("give report folders, --trial CATEGORY INDEX, or both")
     report_folders(a.reports, a.sliver)
     if a.trial:
-        trace_trial(a.trial[0], int(a.trial[1]), a.engine, max_edge=a.max_edge)
+        trace_trial(a.trial[0], int(a.trial[1]), a.engine, max_edge=a.max_edge, crease_edge=a.crease_edge)
 
 
 if __name__ == "__main__":

@@ -24,8 +24,8 @@ from evaluation.unfold.config import IOU_MIN, MAX_ACTIONS, PLACE_TOLERANCE
 from pipelines.unfold import METHODS, UnfoldPlan, plan_unfold, plan_unfold_cloud, plan_unfold_rgbd
 from pipelines.unfold.pick_place import RULES
 from pipelines.unfold.plan import CLUSTERINGS
-from synth.replay.garments import CATEGORIES, draw_garment
-from synth.replay.unfold import SceneConfig, UnfoldWorld, make_world
+from synth.replay.garments import CATEGORIES, Garment, draw_garment, refine_near
+from synth.replay.unfold import SceneConfig, UnfoldWorld, crease_distance, make_world
 from synth.world import PhysicsFailure
 
 
@@ -216,6 +216,22 @@ def _act(res: TrialResult, world: UnfoldWorld, plan: UnfoldPlan, wfi: np.ndarray
     return True
 
 
+def draw_trial(category: str, index: int, seed: int, folds: int, scene: SceneConfig) -> tuple[Garment, list[tuple[float, float]]]:
+    """A trial's garment and its scripted folds ((normal_deg, flap) each, for
+    `UnfoldWorld.fold`), drawn from the trial's generator in that order; with
+    ``scene.crease_edge`` > 0 the garment's mesh refined along the folds' predicted creases
+    (`synth.replay.unfold.crease_distance`; the mesh takes no draws, so every trial keeps its
+    garment and folds)."""
+    rng = np.random.default_rng([seed, CATEGORIES.index(category), index])
+    garment = draw_garment(category, rng, max_edge=scene.max_edge)
+    lines = [(float(rng.uniform(0, 360)), float(rng.uniform(0.25, 0.45))) for _ in range(folds)]
+    if scene.crease_edge > 0 and lines:
+        v, t = refine_near(garment.vertices, garment.triangles, crease_distance(garment.vertices, lines), scene.crease_edge,
+                           scene.crease_band, scene.max_edge)  # fmt: skip
+        garment = Garment(garment.category, garment.outline, v, t, garment.colour, garment.params)
+    return garment, lines
+
+
 def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float = IOU_MIN, max_actions: int = MAX_ACTIONS,
               keep_plan: bool = False, path: str = "trapezoidal") -> tuple[TrialResult, UnfoldPlan | None, np.ndarray | None]:  # fmt: skip
     """One trial; deterministic in ``spec`` (garment, folds and sensor noise from its seed) when
@@ -223,8 +239,7 @@ def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float 
     plan and the true layer map (figure 7.8)."""
     scene = scene or SceneConfig()
     cat = CATEGORIES.index(spec.category)
-    rng = np.random.default_rng([spec.seed, cat, spec.index])
-    garment = draw_garment(spec.category, rng, max_edge=scene.max_edge)
+    garment, folds = draw_trial(spec.category, spec.index, spec.seed, spec.folds, scene)
     res = TrialResult(spec)
     first_plan, first_layers = None, None
     t0 = time.perf_counter()
@@ -233,7 +248,7 @@ def run_trial(spec: TrialSpec, scene: SceneConfig | None = None, iou_min: float 
         with make_world(garment, scene) as w:
             w.settle(0.3)
             res.coverage_flat = w.coverage()
-            lines = [w.fold(float(rng.uniform(0, 360)), float(rng.uniform(0.25, 0.45))) for _ in range(spec.folds)]
+            lines = [w.fold(normal_deg, flap) for normal_deg, flap in folds]
             res.coverage_folded = w.coverage()
             res.seconds["setup"] = time.perf_counter() - t0
             phase = "action"

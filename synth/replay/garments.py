@@ -164,10 +164,42 @@ def mesh_outline(poly: np.ndarray, max_edge: float) -> tuple[np.ndarray, np.ndar
     area = np.sqrt(3) / 4 * max_edge**2
     out = triangle.triangulate({"vertices": v, "segments": seg}, f"pq30a{area:.8f}Q")
     verts, tris = np.asarray(out["vertices"], float), np.asarray(out["triangles"], np.int64)
+    return verts, _ccw_triangles(verts, tris)
+
+
+def _ccw_triangles(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
     e1, e2 = verts[tris[:, 1]] - verts[tris[:, 0]], verts[tris[:, 2]] - verts[tris[:, 0]]
     flip = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) < 0
     tris[flip] = tris[flip][:, ::-1]
-    return verts, tris
+    return tris
+
+
+def refine_near(verts: np.ndarray, tris: np.ndarray, distance, fine_edge: float, band: float, max_edge: float,
+                rounds: int = 8) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Refine a Triangle mesh (`mesh_outline`) where ``distance`` ((N, 2) points -> (N,) m) is
+    small: elements of ``fine_edge`` m whose centroid lies within ``band`` m, growing by the distance
+    beyond it up to ``max_edge`` (minimum angle 30 degrees kept; the boundary kept as segments).
+    Returns (V, 2) vertices and (T, 3) counter-clockwise triangles."""
+    import triangle
+
+    if not 0 < fine_edge <= max_edge:
+        raise ValueError(f"fine_edge must be in (0, max_edge = {max_edge}] m, got {fine_edge!r}")
+    if band < 0:
+        raise ValueError(f"band must be >= 0 m, got {band!r}")
+    v, t = np.asarray(verts, float), np.asarray(tris, np.int64)
+    for _ in range(rounds):
+        d = np.asarray(distance(v[t].mean(axis=1)), float)
+        edge = np.clip(fine_edge + (d - band), fine_edge, max_edge)
+        bound = np.sqrt(3) / 4 * edge**2
+        e1, e2 = v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]
+        if (0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) <= 1.05 * bound).all():
+            break
+        e = np.sort(np.r_[t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]], axis=1)
+        uniq, count = np.unique(e, axis=0, return_counts=True)
+        seg = uniq[count == 1]  # the boundary: kept as segments, so a concave outline stays concave
+        out = triangle.triangulate({"vertices": v, "triangles": t, "segments": seg, "triangle_max_area": bound}, "rpq30aQ")
+        v, t = np.asarray(out["vertices"], float), np.asarray(out["triangles"], np.int64)
+    return v, _ccw_triangles(v, t)
 
 
 def hsv_to_rgb(hsv: np.ndarray) -> np.ndarray:

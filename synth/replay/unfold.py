@@ -50,7 +50,9 @@ class SceneConfig(EngineChoice):
     speed: float = 0.25  # m/s of the gripper along its path
     settle_s: float = 1.0
     grip_radius: float = 0.04  # m, the unfolding gripper's catch (one or two mesh nodes at 5 cm edges)
-    fold_clearance: float = 1.0  # x max_edge: nodes this close to the fold line are not held
+    fold_clearance: float = 1.0  # x the mesh edge at the line: nodes this close to the fold line are not held
+    crease_edge: float = 0.0  # m; > 0: the garment meshed this fine within crease_band of its scripted folds' lines
+    crease_band: float = 0.02  # m
     hinge_height: float = 2.0  # x collision_margin above the table
     path_height: float = 0.12  # m, rectangular / trapezoidal paths, and the fold's lift
     image_size: tuple[int, int] = (640, 480)
@@ -63,9 +65,71 @@ class SceneConfig(EngineChoice):
     table_colour: tuple[int, int, int] = (235, 235, 230)
     table_half_extents: tuple[float, float] = (1.0, 0.8)
     max_coordinate: float = 3.0
+    def __post_init__(self):
+        super().__post_init__()
+        if not 0.0 <= self.crease_edge <= self.max_edge:
+            raise ValueError(f"crease_edge must be 0 (off) or in (0, max_edge = {self.max_edge}] m, got {self.crease_edge!r}")
+        if self.crease_band < 0:
+            raise ValueError(f"crease_band must be >= 0 m, got {self.crease_band!r}")
+
     @property
     def step_dt(self) -> float:
         return self.flex_dt if self.engine == "mujoco" else self.dt
+
+    @property
+    def crease_clearance(self) -> float:
+        """m: how far beyond the fold line a scripted fold starts holding nodes (one mesh edge
+        there: `fold_clearance` x the crease's edge where the mesh is refined, else the mesh's)."""
+        return self.fold_clearance * (self.crease_edge or self.max_edge)
+
+
+def flap_line(points: np.ndarray, normal_deg: float, flap: float) -> tuple[np.ndarray, float]:
+    """The scripted fold's line over ``points`` (N, 2+) m: its unit normal (2,) at ``normal_deg``
+    and offset s (normal . p = s) such that the share ``flap`` of the points' extent along the
+    normal lies beyond it."""
+    nrm = np.array([np.cos(np.radians(normal_deg)), np.sin(np.radians(normal_deg))])
+    s = np.asarray(points)[:, :2] @ nrm
+    return nrm, float(s.max() - flap * (s.max() - s.min()))
+
+
+def _reflect(p: np.ndarray, lines: list[tuple[np.ndarray, float]]) -> np.ndarray:
+    """Points (N, 2) through ideal folds, in order: whatever lies beyond a line is reflected about it."""
+    p = np.array(p, float)
+    for nrm, s in lines:
+        d = p @ nrm - s
+        p[d > 0] -= 2 * d[d > 0, None] * nrm
+    return p
+
+
+def ideal_folds(vertices: np.ndarray, folds: list[tuple[float, float]]) -> list[tuple[np.ndarray, float]]:
+    """The lines (unit normal (2,), offset m) of the scripted ``folds`` ((normal_deg, flap) in
+    order, as `UnfoldWorld.fold`) folded ideally on the flat garment of ``vertices`` (V, 2) m
+    (garment frame = world frame on the table): each flap reflected about its line. The simulated
+    fold's line comes from the settled cloth: a first fold's lies within a few mm of this one,
+    later ones further (the crease loop takes some of the flap)."""
+    lines: list[tuple[np.ndarray, float]] = []
+    placed = np.asarray(vertices, float)[:, :2]
+    for normal_deg, flap in folds:
+        lines.append(flap_line(placed, normal_deg, flap))
+        placed = _reflect(placed, lines[-1:])
+    return lines
+
+
+def crease_distance(vertices: np.ndarray, folds: list[tuple[float, float]]):
+    """Where the scripted ``folds`` put their creases on the flat garment (`ideal_folds`): a
+    function of (N, 2) garment points -> (N,) m, the distance along each fold's normal in the
+    garment as folded before it, to the nearest crease; the refinement field of
+    `synth.replay.garments.refine_near`."""
+    lines = ideal_folds(vertices, folds)
+
+    def distance(points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, float)[:, :2]
+        out = np.full(len(p), np.inf)
+        for k, (nrm, s) in enumerate(lines):
+            out = np.minimum(out, np.abs(_reflect(p, lines[:k]) @ nrm - s))
+        return out
+
+    return distance
 
 
 def _fold_record(normal_deg: float, flap: float, line_s: float, held: np.ndarray) -> dict:
@@ -199,11 +263,8 @@ class UnfoldWorld(ClothWorld):
         and what was held (``flap_nodes``: the node indices turned over)."""
         cfg = self.cfg
         x = self.nodes()
-        nrm = np.array([np.cos(np.radians(normal_deg)), np.sin(np.radians(normal_deg))])
-        s = x[:, :2] @ nrm
-        smax = s.max()
-        line_s = smax - flap * (smax - s.min())
-        held = np.flatnonzero(s > line_s + cfg.fold_clearance * cfg.max_edge)
+        nrm, line_s = flap_line(x, normal_deg, flap)
+        held = np.flatnonzero(x[:, :2] @ nrm > line_s + cfg.crease_clearance)
         if len(held) == 0:
             raise ValueError(f"no node beyond the fold line (flap {flap})")
         axis = np.array([-nrm[1], nrm[0], 0.0])
