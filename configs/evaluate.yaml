@@ -11,6 +11,29 @@ defaults:
   - override hydra/job_logging: stdout
 
 hydra:
+  help:
+    app_name: evaluate
+    template: |-
+      python evaluate.py: replay a task in simulation and write its report (reports/<name>/index.html).
+
+        python evaluate.py task=hang classifier=CKPT trajectory=CKPT data_file=data/hanging.h5
+        python evaluate.py task=unfold [unfold.workers=2 unfold.trials_7_3=5 unfold.trials_7_4=20 ...]
+        python evaluate.py task=iron [iron.max_iterations=3 iron.scene.engine=pybullet ...]
+        python evaluate.py task=fold foldnet=CKPT
+        python evaluate.py task=fold_control [policy=FILE state=ground_truth|petrik|foldnet episodes=50]
+
+      Options every task has:
+        task=hang|unfold|iron|fold|fold_control
+        name=NAME                  the report's folder under reports/ (default: the task)
+        out=DIR                    the folder itself (default reports/<name>)
+        seed=S                     the trials' seed (default 0)
+        label=TEXT                 the banner on the report
+        resume=same|any            same: keep only rows of this config and code revision; any: keep every row
+
+      The task's own keys with their defaults: python evaluate.py task=TASK --cfg job
+      (typed by evaluation/<task>/config.py). A killed run resumes on rerun.
+
+      Hydra: --cfg job (print the composed config), -m (multirun), --info, --hydra-help (all of Hydra's flags)
   output_subdir: null
   run:
     dir: .

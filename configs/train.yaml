@@ -19,6 +19,32 @@ target_step: 50         # regression: the CoM time step the model predicts (0..5
 test: true              # evaluate the best checkpoint on the test split after fitting
 
 hydra:
+  help:
+    app_name: train
+    template: |-
+      python train.py: train a network under Lightning (outputs in runs/<run_name>/), or the folding policy.
+
+        python train.py experiment=hangnet_classification              the thesis's HangNet classifier
+        python train.py experiment=hangnet_classification ckpt_path=last     resume a killed run
+        python train.py experiment=hangnet_trajectory trainer=gpu
+        python train.py experiment=foldnet_cpu
+
+      Options:
+        experiment=NAME            hangnet_classification | hangnet_regression | hangnet_trajectory |
+                                   foldnet | foldnet_cpu | fold_policy   (sets data, model, trainer)
+        data.path=FILE.h5          the dataset (default data/hanging.h5 or data/strip.h5)
+        trainer=cpu|gpu|ddp        trainer.max_epochs=E trainer.devices=N trainer.accelerator=cpu|gpu
+        run_name=NAME              output_dir=DIR (default runs/<run_name>)
+        ckpt_path=last|PATH        resume (last: <output_dir>/checkpoints/last.ckpt when it exists)
+        seed=S deterministic=true  the same metrics for a resumed run as an uninterrupted one
+        target_step=T              hangnet_regression: the CoM time step predicted (0..50)
+        test=false                 skip the test split after fitting
+
+      Config groups: data (hanging, strip, fold_chain), model (hangnet_classification, hangnet_regression,
+      hangnet_trajectory, foldnet, fold_policy), trainer (cpu, gpu, ddp, cmaes), callbacks (default),
+      logger (tensorboard). Every key with its value: python train.py experiment=NAME --cfg job
+
+      Hydra: --cfg job (print the composed config), -m (multirun), --info, --hydra-help (all of Hydra's flags)
   run:
     dir: ${output_dir}
   output_subdir: .hydra

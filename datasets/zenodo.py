@@ -157,6 +157,9 @@ def import_dataset(src: str | Path, out: str | Path, overwrite: bool = False, pr
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if {"-h", "--help"} & set(args):
+        print(__doc__)
+        return 0
     overwrite = "--overwrite" in args
     args = [a for a in args if a != "--overwrite"]
     if len(args) != 2:

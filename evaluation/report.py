@@ -120,6 +120,9 @@ def write_index(root: Path, summaries: dict[str, dict]) -> Path:
 def main(argv: list[str] | None = None) -> int:
     """``python -m evaluation.report [REPORTS_DIR]`` (default ``reports``)."""
     argv = sys.argv[1:] if argv is None else argv
+    if {"-h", "--help"} & set(argv):
+        print(__doc__)
+        return 0
     root = Path(argv[0] if argv else "reports")
     if not root.is_dir():
         print(f"{root} is not a folder of reports", file=sys.stderr)

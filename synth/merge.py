@@ -12,6 +12,9 @@ from synth.writer import merge
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if {"-h", "--help"} & set(args):
+        print(__doc__)
+        return 0
     if len(args) != 1 or not args[0].endswith(".h5"):
         print("usage: python -m synth.merge OUT.h5", file=sys.stderr)
         return 2

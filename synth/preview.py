@@ -140,7 +140,11 @@ def _parse(argv: list[str]) -> tuple[str, dict[str, str]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    path, opts = _parse(sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else argv
+    if {"-h", "--help"} & set(argv):
+        print(__doc__)
+        return 0
+    path, opts = _parse(argv)
     out = opts.get("out", str(Path(path).with_suffix(".png")))
     try:
         n, seed = int(opts.get("n", 8)), int(opts.get("seed", 0))

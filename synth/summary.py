@@ -13,6 +13,9 @@ from datasets.schema import open_checked, validate
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if {"-h", "--help"} & set(args):
+        print(__doc__)
+        return 0
     if not args or not args[0].endswith(".h5") or any(not a.startswith("out=") for a in args[1:]):
         print("usage: python -m synth.summary FILE.h5 [out=JSON]", file=sys.stderr)
         return 2
