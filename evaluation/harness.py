@@ -135,6 +135,38 @@ def pool_map(fn: Callable, items: list, workers: int, preload: list[str] | None 
         yield from pool.imap_unordered(fn, items)
 
 
+class Progress:
+    """k of N items with the time left: a tqdm bar on a terminal, else one log line per item
+    (``trial KEY done (k/N, 3.2 min elapsed, ~10.5 min left)``), and every error logged."""
+
+    def __init__(self, total: int, desc: str, unit: str = "trial"):
+        self.total, self.k, self.t0 = total, 0, time.perf_counter()
+        self.bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True)
+
+    def done(self, what: str, error: str = "") -> None:
+        self.k += 1
+        if self.bar is not None:
+            self.bar.update()
+            if error:
+                self.bar.write(f"{what}: {error}")
+            return
+        el = time.perf_counter() - self.t0
+        left = el / self.k * (self.total - self.k)
+        log.info("%s done (%d/%d, %.1f min elapsed, ~%.1f min left)%s", what, self.k, self.total, el / 60, left / 60,
+                 f" {error}" if error else "")  # fmt: skip
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 class TrialLog:
     """``out/trials.jsonl`` with its manifest. ``key(row)`` identifies a row's trial;
     ``row_config`` is what decides a row's content; ``resume`` is ``same`` or ``any``."""
@@ -146,6 +178,7 @@ class TrialLog:
         self.done = load_rows(self.path, key)
         self.manifest = read_json(self.manifest_path) or {"runs": []}
         self._run: dict | None = None
+        self._t0 = time.perf_counter()
 
     def check(self) -> None:
         """Raise `ConfigError` if rows here came from another row config or code revision
@@ -167,19 +200,20 @@ class TrialLog:
             preload: list[str] | None = None) -> dict[str, dict]:  # fmt: skip
         """Run the trials of ``specs`` without a row (``args(spec)`` is what ``fn`` gets, in a
         fresh process each: `pool_map`), appending each row as it ends; returns every row by key."""
+        self._t0 = time.perf_counter()
         todo = [s for s in specs if spec_key(s) not in self.done]
         log.info("%s: %d trials to run, %d already done", self.out, len(todo), len(specs) - len(todo))
         if not todo:
             return self.done
         self.check()
         self.out.mkdir(parents=True, exist_ok=True)
-        with self.path.open("a") as fh:
+        with self.path.open("a") as fh, Progress(len(todo), str(self.out)) as bar:
             for row in pool_map(fn, [args(s) for s in todo], workers, preload):
                 fh.write(json.dumps(row) + "\n")
                 fh.flush()
                 self.done[self.key(row)] = row
                 self._count()
-                log.info("trial %s done %s", self.key(row), row.get("error", ""))
+                bar.done(f"trial {self.key(row)}", row.get("error", ""))
         return self.done
 
     def _count(self) -> None:
@@ -189,6 +223,7 @@ class TrialLog:
                          "environment": environment()}  # fmt: skip
             self.manifest["runs"].append(self._run)
         self._run["rows"] += 1
+        self._run["seconds"] = round(time.perf_counter() - self._t0, 1)  # this invocation's, up to its last row
         write_json_atomic(self.manifest_path, self.manifest)
 
     def rows(self, specs: list, spec_key: Callable) -> list[dict]:
@@ -205,6 +240,11 @@ def write_run(out: Path, task: str, config: dict, seconds: float | None = None) 
            "environment": environment(), "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
     if seconds is not None:
         run["seconds"] = round(seconds, 1)
+    runs = [r for r in (read_json(out / MANIFEST) or {}).get("runs", []) if r.get("rows")]
+    if runs:  # the trials' time over every invocation that added rows (a resumed run has several)
+        run["trials"] = {"invocations": len(runs), "rows": sum(r["rows"] for r in runs),
+                         "seconds": round(sum(r.get("seconds", 0.0) for r in runs), 1),
+                         "invocations_without_seconds": sum("seconds" not in r for r in runs)}  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / RUN, run)
     return run

@@ -19,7 +19,9 @@ STYLE = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em aut
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}th,td{border:1px solid #bbb;padding:.25em .55em;text-align:right}
 th{background:#eee}td:first-child,th:first-child{text-align:left}tr.thesis td{font-style:italic;color:#555;background:#fafafa}
 h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}img{max-width:100%}
-pre{background:#f6f6f6;padding:.6em;overflow-x:auto;font-size:.85em}.label{font-weight:bold}"""
+pre{background:#f6f6f6;padding:.6em;overflow-x:auto;font-size:.85em}.label{font-weight:bold}
+td.text{text-align:left;font-family:ui-monospace,monospace;font-size:.85em;word-break:break-all}table.setup th{text-align:left}
+.ok{color:#176317;font-weight:bold}.no{color:#a11;font-weight:bold}"""
 
 
 def plt():
@@ -54,13 +56,37 @@ def write_metrics(out: Path, metrics: dict, run: dict) -> Path:
     return path
 
 
+def headline_cells(items: list[dict]) -> list[str]:
+    """Headline items ({what, thesis, ours, verdict}) as the cells of one table row each, the
+    verdict marked."""
+    rows = []
+    for it in items:
+        v = it.get("verdict", "")
+        mark = f"<span class='ok'>&#10003; {html.escape(v)}</span>" if v == "reproduced" else (
+            f"<span class='no'>&#10007; {html.escape(v)}</span>" if v else "")  # fmt: skip
+        rows.append(f"<td>{html.escape(it['what'])}</td><td>{html.escape(str(it.get('thesis', '')))}</td>"
+                    f"<td>{html.escape(str(it['ours']))}</td><td class='text'>{mark}</td>")  # fmt: skip
+    return rows
+
+
+def summary_section(items: list[dict]) -> tuple[str, str]:
+    """The page's first section: each headline number beside the thesis's, reproduced or not."""
+    return ("Summary", "<table><thead><tr><th>measure</th><th>thesis</th><th>ours</th><th>reproduced</th></tr></thead>"
+                       f"<tbody>{''.join(f'<tr>{r}</tr>' for r in headline_cells(items))}</tbody></table>")  # fmt: skip
+
+
 def publish(out: Path, metrics: dict, run: dict, sections: list[tuple[str, str]], tables: list | None = None) -> Path:
     """Write a report: ``tables.md`` (from `evaluation.tables.Table` objects, when given),
-    ``metrics.json`` (`write_metrics`) and ``index.html`` titled by the run's task and name."""
+    ``metrics.json`` (`write_metrics`) and ``index.html`` titled by the run's task and name, its
+    headline numbers (``metrics["summary"]``: a list, or a dict with ``headline``) first."""
     if tables is not None:
         (out / "tables.md").write_text("\n".join(t.markdown() for t in tables))
     write_metrics(out, metrics, run)
     cfg = run.get("config", {})
+    s = metrics.get("summary")
+    items = s.get("headline") if isinstance(s, dict) else s
+    if items:
+        sections = [summary_section(items), *sections]
     page = write_html(out, f"laundrylab: {run.get('task')} ({cfg.get('name')})", metrics.get("label", ""), sections)
     print(f"report written to {page}")
     return page
@@ -77,11 +103,29 @@ def rebuild_from_metrics(folder: Path, run: dict, build) -> dict:
     return {"headline": build(folder, m, run)["summary"]}
 
 
-def setup_section(run: dict) -> tuple[str, str]:
-    """The run's command, revision and resolved config, as written in ``run.json``."""
+def run_time(run: dict) -> str:
+    """How long the run took, from ``run.json``: the trials' wall time summed over every
+    invocation that added rows (`evaluation.harness.write_run`), else the last invocation's."""
+    t = run.get("trials")
+    if t:
+        missing = t.get("invocations_without_seconds", 0)
+        gap = f" ({missing} of them did not record their time)" if missing else ""
+        return f"trials: {t['rows']} rows in {t['seconds'] / 60:.1f} min of wall time over {t['invocations']} invocation(s){gap}"
+    if run.get("seconds") is not None:
+        return f"{run['seconds'] / 60:.1f} min of wall time (one invocation)"
+    return "run time not recorded"
+
+
+def setup_section(run: dict, facts: list[tuple[str, str]] | None = None) -> tuple[str, str]:
+    """The run's setup: ``facts`` (name, value) read from its resolved config, the run time
+    (`run_time`), the command and revision, and the resolved config itself."""
     cfg = json.dumps(run.get("config", {}), indent=1, sort_keys=True)
-    return ("Setup", f"<p>Command: <code>{html.escape(run.get('command', ''))}</code><br>revision {html.escape(str(run.get('revision')))}"
-                     f"</p><details><summary>resolved config</summary><pre>{html.escape(cfg)}</pre></details>")  # fmt: skip
+    c = run.get("config", {})
+    rows = [*(facts or []), ("output", str(c.get("out") or f"reports/{c.get('name') or c.get('task')}")), ("run time", run_time(run)),
+            ("command", run.get("command", "")), ("revision", str(run.get("revision")))]  # fmt: skip
+    body = "".join(f"<tr><th>{html.escape(k)}</th><td class='text'>{html.escape(v)}</td></tr>" for k, v in rows)
+    return ("Setup", f"<table class='setup'>{body}</table>"
+                     f"<details><summary>resolved config</summary><pre>{html.escape(cfg)}</pre></details>")  # fmt: skip
 
 
 TASK_MODULES = {"hang": "evaluation.hang.report", "unfold": "evaluation.unfold.report", "iron": "evaluation.iron.report",
@@ -104,10 +148,8 @@ def write_index(root: Path, summaries: dict[str, dict]) -> Path:
     """``root/index.html``: one row per report with its headline numbers beside the thesis's."""
     rows = []
     for name, s in sorted(summaries.items()):
-        for item in s.get("headline", []):
-            rows.append(f"<tr><td><a href='{html.escape(name)}/index.html'>{html.escape(name)}</a></td><td>{html.escape(item['what'])}</td>"
-                        f"<td>{html.escape(str(item.get('thesis', '')))}</td><td>{html.escape(str(item['ours']))}</td>"
-                        f"<td>{html.escape(item.get('verdict', ''))}</td></tr>")  # fmt: skip
+        link = f"<td><a href='{html.escape(name)}/index.html'>{html.escape(name)}</a></td>"
+        rows += [f"<tr>{link}{r}</tr>" for r in headline_cells(s.get("headline", []))]
     body = ("<table><thead><tr><th>report</th><th>measure</th><th>thesis</th><th>ours</th><th>reproduced</th></tr></thead>"
             f"<tbody>{''.join(rows)}</tbody></table>")  # fmt: skip
     path = root / "index.html"

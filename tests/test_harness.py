@@ -83,6 +83,27 @@ def test_trial_log_resumes_and_refuses_rows_of_another_config_or_revision(tmp_pa
     assert len((tmp_path / TRIALS).read_text().splitlines()) == 5
 
 
+def test_the_run_time_sums_every_invocation_and_the_page_opens_with_the_summary(tmp_path):
+    from evaluation.harness import write_run
+    from evaluation.report import publish, run_time
+
+    key = lambda row: str(row["spec"])  # noqa: E731
+    TrialLog(tmp_path, key, {"k": 2}).run([1, 2], str, _square, lambda s: (s, 2), workers=1)
+    TrialLog(tmp_path, key, {"k": 2}).run([1, 2, 3], str, _square, lambda s: (s, 2), workers=1)  # resumed: one more row
+    runs = json.loads((tmp_path / MANIFEST).read_text())["runs"]
+    assert [r["rows"] for r in runs] == [2, 1] and all(r["seconds"] > 0 for r in runs)
+    run = write_run(tmp_path, "unfold", {"task": "unfold", "name": "x"}, seconds=0.5)
+    assert run["trials"]["invocations"] == 2 and run["trials"]["rows"] == 3
+    assert run["trials"]["seconds"] == pytest.approx(sum(r["seconds"] for r in runs), abs=0.11)
+    assert "3 rows" in run_time(run) and "over 2 invocation(s)" in run_time(run)
+    items = [{"what": "m1", "thesis": "70%", "ours": "71%", "verdict": "reproduced"},
+             {"what": "m2", "thesis": "5 of 5", "ours": "1 of 5", "verdict": "not reproduced"}]
+    metrics = {"label": "L", "summary": {"headline": items}}
+    page = publish(tmp_path, metrics, run, [("Setup", "<p>s</p>"), ("Tables", "<p>t</p>")]).read_text()
+    assert page.index("<h2>Summary</h2>") < page.index("<h2>Setup</h2>")
+    assert "&#10003; reproduced" in page and "&#10007; not reproduced" in page
+
+
 def test_table_renders_markdown_and_html_and_checks_its_rows():
     t = Table(["stage", "skirt", "all"], title="T <1>")
     t.add(["segmentation", 100.0, 93.3])

@@ -123,6 +123,15 @@ def headline(metrics: dict) -> list[dict]:
     return out
 
 
+def setup_facts(cfg) -> list[tuple[str, str]]:
+    """What the run did, in words, from its resolved config."""
+    i, sc, c = cfg.iron, cfg.iron.scene, cfg.iron.controller
+    sole = f"MuJoCo flex cloth, {sc.flex_sole} sole (stop {1000 * sc.flex_sole_stop:g} mm)" if sc.engine == "mujoco" else "PyBullet cloth"
+    return [("cloth", sole), ("press force", f"{c.target_force:g} N ({c.force_law} law)"),
+            ("trials", f"{i.perception_trials} perception, {i.calibration_trials} calibration, {i.ironing_trials} ironing "
+                       f"(at most {i.max_iterations} passes) per plan band: {', '.join(i.ironing_bands)}")]  # fmt: skip
+
+
 def build(out: Path, rows: list[dict], run: dict) -> dict:
     """Write the report of ``rows`` (the planned trials' rows) for the run ``run``; returns its
     metrics."""
@@ -130,7 +139,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
     metrics = compute(rows, list(cfg.iron.ironing_bands))
     metrics["label"] = cfg.label or LABEL
     metrics["summary"] = {**summary(metrics), "headline": headline(metrics)}
-    tabs, sections = [], [report.setup_section(run)]
+    tabs, sections = [], [report.setup_section(run, setup_facts(cfg))]
     if "table_7_5" in metrics:
         tabs.append(table_7_5(metrics["table_7_5"], metrics["calibration"]))
     flat = metrics["flat"][0] if metrics["flat"] else None

@@ -145,7 +145,13 @@ def build(out: Path, rows: list[dict], run: dict, figure: list | None = None) ->
     if figure is not None:
         overlays_figure(figure, out / "overlays.png")
     errors = "".join(f"<li>{html.escape(k)}: {html.escape(e)}</li>" for k, e in metrics["errors"])
-    sections = [report.setup_section(run), ("Criteria", f"<pre>{html.escape(CRITERIA)}</pre>"),
+    sc = u.scene
+    mesh = f"{100 * sc.max_edge:g} cm mesh" + (f", {100 * sc.crease_edge:g} cm along the folds' creases" if sc.get("crease_edge") else "")
+    facts = [("cloth", f"{'MuJoCo flex' if sc.engine == 'mujoco' else 'PyBullet'} cloth, {mesh}"),
+             ("trials", f"{u.trials_7_3} (table 7.3) / {u.trials_7_4} (table 7.4) per category of {', '.join(u.categories)}; "
+                        f"variants {', '.join(u.variants)}; methods {', '.join(u.methods)}"),
+             ("actions", f"{u.path} path, at most {u.max_actions} per trial")]  # fmt: skip
+    sections = [report.setup_section(run, facts), ("Criteria", f"<pre>{html.escape(CRITERIA)}</pre>"),
                 *[(h, t.html()) for h, t in tabs]]  # fmt: skip
     if (out / "overlays.png").exists():
         sections.append(("Figure 7.8: height map, contour, candidate paths, pick and place", "<p><img src='overlays.png'></p>"))
