@@ -62,7 +62,7 @@ def headline_cells(items: list[dict]) -> list[str]:
     rows = []
     for it in items:
         v = it.get("verdict", "")
-        mark = f"<span class='ok'>&#10003; {html.escape(v)}</span>" if v == "reproduced" else (
+        mark = f"<span class='ok'>&#10003; {html.escape(v)}</span>" if v.startswith("reproduced") else (
             f"<span class='no'>&#10007; {html.escape(v)}</span>" if v else "")  # fmt: skip
         rows.append(f"<td>{html.escape(it['what'])}</td><td>{html.escape(str(it.get('thesis', '')))}</td>"
                     f"<td>{html.escape(str(it['ours']))}</td><td class='text'>{mark}</td>")  # fmt: skip

@@ -47,12 +47,13 @@ class Table:
             lines += ["", self.note]
         return "\n".join(lines) + "\n"
 
-    def html(self) -> str:
+    def html(self, title: bool = True) -> str:
+        """The table as HTML; ``title`` false leaves out its title (a section heading says it)."""
         head = "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
         body = []
         for i, r in enumerate(self.rows):
             cells = "".join(f"<td>{html.escape(cell(v))}</td>" for v in r)
             body.append(f"<tr class='thesis'>{cells}</tr>" if i in self.emphasis else f"<tr>{cells}</tr>")
-        title = f"<h3>{html.escape(self.title)}</h3>" if self.title else ""
+        top = f"<h3>{html.escape(self.title)}</h3>" if self.title and title else ""
         note = f"<p>{html.escape(self.note)}</p>" if self.note else ""
-        return f"{title}<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>{note}"
+        return f"{top}<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>{note}"

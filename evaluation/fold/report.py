@@ -130,7 +130,7 @@ def build(out: Path, m: dict, run: dict) -> dict:
     m["summary"] = headline(m)
     tabs = tables(m)
     breakdown_figure(m, out / "breakdown.png")
-    sections = [report.setup_section(run), *[(t.title, t.html()) for t in tabs],
+    sections = [report.setup_section(run), *[(t.title, t.html(title=False)) for t in tabs],
                 ("Figure 7.14: the error by path, frame and viewpoint", "<p><img src='breakdown.png'></p>")]  # fmt: skip
     if (out / "test_frames.png").exists():
         sections.append(("Test frames: true (white) and predicted (red) midlines", "<p><img src='test_frames.png'></p>"))

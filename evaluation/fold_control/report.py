@@ -112,7 +112,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
     tabs = [table(m, cfg.state)]
     histogram(rows, methods, cfg.state, out / "misalignment.png")
     side_views(rows, methods, cfg.state, out / "shapes.png")
-    sections = [report.setup_section(run), *[(t.title, t.html()) for t in tabs],
+    sections = [report.setup_section(run), *[(t.title, t.html(title=False)) for t in tabs],
                 ("Misalignment distributions", "<p><img src='misalignment.png'></p>")]  # fmt: skip
     if (out / "shapes.png").exists():
         sections.append(("Episode 0: the strip's shapes, side view", "<p><img src='shapes.png'></p>"))

@@ -10,11 +10,11 @@ from omegaconf import OmegaConf
 from evaluation import report
 from evaluation.harness import TRIALS, load_rows
 from evaluation.iron.config import RSD_THRESHOLD
-from evaluation.iron.metrics import THESIS_TABLE_7_5, THESIS_TABLE_7_6, compute, summary
+from evaluation.iron.metrics import FLAT_SHARE, THESIS_TABLE_7_5, THESIS_TABLE_7_6, compute, summary
 from evaluation.tables import Table
 from pipelines.iron.path import BAND
 
-LABEL = "simulated replay of the thesis's ironing experiments (PyBullet cloth and iron, not the thesis's robot)"
+LABEL = "simulated replay of the thesis's ironing experiments ({cloth}, a simulated iron, not the thesis's robot)"
 
 
 def table_7_5(tab: dict, cal: dict) -> Table:
@@ -59,8 +59,9 @@ def table_7_6(rows: list[dict], flat: dict | None, band: str) -> Table:
             force = f"{ir['force_mean_N']:.1f} +- {ir['force_std_N']:.1f}" if ir and ir["force_mean_N"] is not None else ""
             sob = _fmt(100 * ir["sole_on_board_share"], ".0f") if ir and ir["sole_on_board_share"] is not None else ""
             dip = ir.get("deepest_node_below_top_m") if ir else None
+            height = f"{100 * i['wrinkle_height_m']:.2f}".replace("-0.00", "0.00")
             t.add([s["index"], s["wrinkles"], i["iteration"], f"{i['wrinkleness']:.3f}", f"{i['truth_share']:.3f}",
-                   f"{100 * i['wrinkle_height_m']:.2f}", f"{i['perception_s']:.1f}", f"{i.get('ironing_s', 0):.0f}",
+                   height, f"{i['perception_s']:.1f}", f"{i.get('ironing_s', 0):.0f}",
                    f"{ir['sim_s'] if ir else 0:.1f}", force, sob, "" if dip is None else f"{1000 * dip:.1f}",
                    f"{100 * i['footprint_ratio']:.0f}" if "footprint_ratio" in i else "",
                    f"{100 * i['off_board_share']:.1f}" if "off_board_share" in i else ""])  # fmt: skip
@@ -120,6 +121,11 @@ def headline(metrics: dict) -> list[dict]:
         flat = sum(1 for r in rows if r.get("stop") == "zero wrinkleness")
         out.append({"what": f"table 7.6 trials ironed to zero wrinkleness ({band} band)", "thesis": "5 of 5",
                     "ours": f"{flat} of {len(rows)}", "verdict": "reproduced" if flat == len(rows) else "not reproduced"})
+        ok = [r for r in rows if not r.get("error")]
+        within = sum(any(i["truth_share"] < FLAT_SHARE for i in r["iterations"][:3]) for r in ok)
+        out.append({"what": f"table 7.6 trials flat by the ground truth (wrinkle share < {FLAT_SHARE:g}) within 2 passes ({band} band)",
+                    "thesis": "5 of 5", "ours": f"{within} of {len(rows)}",
+                    "verdict": "reproduced" if within == len(rows) else "not reproduced"})  # fmt: skip
     return out
 
 
@@ -137,7 +143,8 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
     metrics."""
     cfg = OmegaConf.create(run["config"])
     metrics = compute(rows, list(cfg.iron.ironing_bands))
-    metrics["label"] = cfg.label or LABEL
+    cloth = "MuJoCo flex cloth" if cfg.iron.scene.engine == "mujoco" else "PyBullet cloth"
+    metrics["label"] = cfg.label or LABEL.format(cloth=cloth)
     metrics["summary"] = {**summary(metrics), "headline": headline(metrics)}
     tabs, sections = [], [report.setup_section(run, setup_facts(cfg))]
     if "table_7_5" in metrics:
@@ -149,7 +156,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
         shown = tuple(metrics["calibration"]["wild_voxel_band"]) if band == "calibrated" else BAND
         figure_7_10(sel, out / f"figure_7_10_{band}.png", f"{band} band {tuple(shown)}")
         figures.append((f"Figure 7.10 ({band} band): wrinkleness per iteration", f"<p><img src='figure_7_10_{band}.png'></p>"))
-    sections += [(t.title, t.html()) for t in tabs] + figures
+    sections += [(t.title, t.html(title=False)) for t in tabs] + figures
     report.publish(out, metrics, run, sections, tabs)
     return metrics
 

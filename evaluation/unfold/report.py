@@ -14,7 +14,7 @@ from evaluation.harness import TRIALS, load_rows
 from evaluation.tables import Table
 from evaluation.unfold.metrics import CRITERIA, THESIS_TABLE_7_3, THESIS_TABLE_7_4, compute
 
-LABEL = "simulated replay of the thesis's unfolding experiments (PyBullet cloth, not the thesis's robots)"
+LABEL = "simulated replay of the thesis's unfolding experiments ({cloth}, not the thesis's robots)"
 
 
 def stage_table(title: str, ours: dict, thesis: dict | None) -> Table:
@@ -139,7 +139,7 @@ def build(out: Path, rows: list[dict], run: dict, figure: list | None = None) ->
     cfg = OmegaConf.create(run["config"])
     u = cfg.unfold
     metrics = compute(rows, u, cfg.seed)
-    metrics["label"] = cfg.label or LABEL
+    metrics["label"] = cfg.label or LABEL.format(cloth="MuJoCo flex cloth" if u.scene.engine == "mujoco" else "PyBullet cloth")
     metrics["summary"]["headline"] = headline(metrics)
     tabs = tables(metrics, u)
     if figure is not None:
@@ -152,7 +152,7 @@ def build(out: Path, rows: list[dict], run: dict, figure: list | None = None) ->
                         f"variants {', '.join(u.variants)}; methods {', '.join(u.methods)}"),
              ("actions", f"{u.path} path, at most {u.max_actions} per trial")]  # fmt: skip
     sections = [report.setup_section(run, facts), ("Criteria", f"<pre>{html.escape(CRITERIA)}</pre>"),
-                *[(h, t.html()) for h, t in tabs]]  # fmt: skip
+                *[(h, t.html(title=t.title != h)) for h, t in tabs]]  # fmt: skip
     if (out / "overlays.png").exists():
         sections.append(("Figure 7.8: height map, contour, candidate paths, pick and place", "<p><img src='overlays.png'></p>"))
     trials = f"<p>median seconds per phase {metrics['seconds_median']}</p><ul>{errors}</ul>"
