@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import warnings
 from pathlib import Path
 
 import hydra
@@ -31,6 +32,8 @@ from models.fold_search import POLICY_SEARCH, train_policy
 
 register()
 log = logging.getLogger("train")
+# Lightning's own use of a torch API that torch deprecates: nothing a user can act on
+warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)` is deprecated")
 SIGTERM_STATUS = 143  # 128 + SIGTERM, what a shell reports for a process a signal stopped
 
 

@@ -124,4 +124,4 @@ def check(cfg: DictConfig) -> None:
         raise ValueError(f"data.frames_per_epoch must be >= 1 or null, got {fpe}")
     path = cfg.data.get("path")
     if path is not None and not Path(path).is_file():
-        raise FileNotFoundError(f"data.path={path}: no such dataset file (make one with `python -m synth`)")
+        raise FileNotFoundError(f"data.path={path}: no such dataset file (make it with `make synth`, or `python -m synth out={path}`)")

@@ -1,10 +1,35 @@
 """What the LightningModules share: the three steps through one ``_step(batch, stage)`` and
-Adam over the injected network's parameters at ``hparams.lr``."""
+Adam over the injected network's parameters at ``hparams.lr``; `EpochLine`, the one-line
+epoch summary printed when the progress bar is off."""
 
 from __future__ import annotations
 
+import logging
+import time
+
 import lightning as L
 import torch
+
+log = logging.getLogger("train")
+
+
+class EpochLine(L.Callback):
+    """After each validation epoch (rank 0 only, and only when the trainer's progress bar is
+    off, as in logs and batch jobs): ``epoch 3/10: train/loss 0.412, val/loss 0.398, val/f1_fell
+    0.71 (38 s)``, every epoch-level metric the module logged."""
+
+    def __init__(self):
+        self.t0 = time.perf_counter()
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        self.t0 = time.perf_counter()
+
+    def on_validation_epoch_end(self, trainer, pl_module) -> None:
+        if trainer.sanity_checking or not trainer.is_global_zero or trainer.progress_bar_callback is not None:
+            return
+        m = {k: float(v) for k, v in trainer.callback_metrics.items() if not k.endswith("_step") and v.numel() == 1}
+        text = ", ".join(f"{k.removesuffix('_epoch')} {v:.4g}" for k, v in sorted(m.items()))
+        log.info("epoch %d/%d: %s (%.0f s)", trainer.current_epoch + 1, trainer.max_epochs, text, time.perf_counter() - self.t0)
 
 
 class StepsModule(L.LightningModule):

@@ -469,5 +469,19 @@ def _check_merged(out: Path) -> None:
 def _print_summary(out: Path) -> None:
     with h5py.File(out, "r") as f:
         summary = json.loads(f.attrs.get("summary", "{}"))
-    print(f"summary of {out}:")
-    print(json.dumps(summary, indent=1, sort_keys=True))
+    print(short_summary(out, summary))
+
+
+def short_summary(out: Path, summary: dict) -> str:
+    """The summary's scalars, one per line, and how to see the rest (per-parameter statistics
+    and the like: ``python -m synth.summary FILE``)."""
+    lines = [f"summary of {out}:"]
+    rest = []
+    for k, v in sorted(summary.items()):
+        if isinstance(v, (int, float, str, bool)):
+            lines.append(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+        else:
+            rest.append(k)
+    if rest:
+        lines.append(f"  ({', '.join(rest)}: python -m synth.summary {out})")
+    return "\n".join(lines)

@@ -36,3 +36,13 @@ def test_small_tools_take_h_and_print_their_usage(module, flag, capsys):
     assert mod.main([flag]) == 0
     out = capsys.readouterr().out
     assert f"python -m {module}" in out
+
+
+def test_synthesis_ends_with_a_short_summary(tmp_path):
+    from synth.writer import short_summary
+
+    text = short_summary(tmp_path / "d.h5", {"num_examples": 300, "hanged_fraction": 0.41234567, "params": {"mass": {"mean": 1}},
+                                             "redraws": {"tunnelling": 2}})  # fmt: skip
+    lines = text.splitlines()
+    assert lines[1:3] == ["  hanged_fraction: 0.4123", "  num_examples: 300"] and len(lines) == 4
+    assert "params, redraws: python -m synth.summary" in lines[3]

@@ -6,3 +6,5 @@ model_checkpoint:
   mode: min
   save_top_k: 1
   save_last: true
+epoch_line:                 # one line per epoch when trainer.enable_progress_bar=false
+  _target_: models.lit_base.EpochLine

@@ -60,13 +60,17 @@ ENGINES = ("pybullet", "mujoco")
 SOLIMP = "0.9 0.95 0.001"
 
 
-def panel(edge: float, ridge: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def panel(edge: float, ridge: float = 0.0, crease_edge: float = 0.0, crease_band: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
     """The panel's rest vertices (V, 3) m, centred at the origin on z = 0, with a ridge of height
-    ``ridge`` m along y at x = 0 (sigma 1.5 cm), and its (T, 3) triangles."""
-    from synth.replay.garments import mesh_outline
+    ``ridge`` m along y at x = 0 (sigma 1.5 cm), and its (T, 3) triangles; with ``crease_edge``
+    > 0 the mesh refined to that edge within ``crease_band`` of x = 0 (the fold probe's line),
+    as the unfolding replay refines a garment along its scripted creases."""
+    from synth.replay.garments import mesh_outline, refine_near
 
     w, h = SIZE
     v2, tris = mesh_outline(np.array([[-w / 2, -h / 2], [w / 2, -h / 2], [w / 2, h / 2], [-w / 2, h / 2]]), edge)
+    if crease_edge > 0:
+        v2, tris = refine_near(v2, tris, lambda c: np.abs(c[:, 0]), crease_edge, crease_band, edge)
     z = ridge * np.exp(-(v2[:, 0] ** 2) / (2 * 0.015**2))
     return np.c_[v2, z], tris
 
@@ -303,8 +307,8 @@ def turn_page(sim, x_line: float, duration: float, steps: int = 40, lift: float 
     return held
 
 
-def fold_probe(engine: str, edge: float) -> dict:
-    rest, tris = panel(edge)
+def fold_probe(engine: str, edge: float, crease_edge: float = 0.0, crease_band: float = 0.02) -> dict:
+    rest, tris = panel(edge, crease_edge=crease_edge, crease_band=crease_band)
     sim = make(engine, rest, tris)
     t0 = time.perf_counter()
     sim.step(int(round(0.2 / sim.dt)))
@@ -443,10 +447,11 @@ def guarded(probe, *args) -> dict:
 PROBES = ("fold", "grasp", "press", "heat_set", "determinism")
 
 
-def run(engine: str, edge: float, probes=PROBES) -> dict:
-    """The ``probes`` (`PROBES`) of one engine."""
+def run(engine: str, edge: float, probes=PROBES, crease_edge: float = 0.0, crease_band: float = 0.02) -> dict:
+    """The ``probes`` (`PROBES`) of one engine (the fold probe's panel refined along its crease
+    with ``crease_edge`` > 0)."""
     out: dict = {}
-    fold = guarded(fold_probe, engine, edge) if {"fold", "determinism"} & set(probes) else None
+    fold = guarded(fold_probe, engine, edge, crease_edge, crease_band) if {"fold", "determinism"} & set(probes) else None
     if "fold" in probes:
         out["fold"] = fold
     if "grasp" in probes:
@@ -467,19 +472,24 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--engines", nargs="+", default=list(ENGINES), choices=ENGINES)
     ap.add_argument("--edge", type=float, default=0.02, help="mesh edge length, m")
     ap.add_argument("--probes", nargs="+", default=list(PROBES), choices=PROBES)
+    ap.add_argument("--crease-edge", type=float, default=0.0, help="m: the fold probe's mesh refined to this edge along its crease")
+    ap.add_argument("--crease-band", type=float, default=0.02, help="m: the refined band's half width")
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON here (updating the probes run)")
     ap.add_argument("--fold-hash", choices=ENGINES, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.fold_hash:
         print(fold_probe(a.fold_hash, a.edge)["sha256"])
         return
-    results = {e: run(e, a.edge, a.probes) for e in a.engines}
+    if a.crease_edge and set(a.probes) != {"fold"}:
+        ap.error("--crease-edge refines the fold probe's panel only: pass --probes fold")
+    results = {e: run(e, a.edge, a.probes, a.crease_edge, a.crease_band) for e in a.engines}
     print(json.dumps(results, indent=1))
     if a.out:  # the probes run replace theirs in an existing file of the same mesh
         old = json.loads(a.out.read_text()) if a.out.exists() else {}
-        if old.get("edge_m", a.edge) != a.edge:
-            raise SystemExit(f"{a.out} holds probes on a {old['edge_m']} m mesh, not {a.edge} m: write another file")
-        merged = {"edge_m": a.edge, **{k: v for k, v in old.items() if k != "edge_m"}}
+        mesh = {"edge_m": a.edge, **({"crease_edge_m": a.crease_edge, "crease_band_m": a.crease_band} if a.crease_edge else {})}
+        if any(old.get(k, v) != v for k, v in mesh.items()) or (old and not a.crease_edge and "crease_edge_m" in old):
+            raise SystemExit(f"{a.out} holds probes on another mesh ({ {k: old.get(k) for k in mesh} }), not {mesh}: write another file")
+        merged = {**mesh, **{k: v for k, v in old.items() if k not in mesh}}
         for e, r in results.items():
             merged[e] = {**old.get(e, {}), **r}
         a.out.parent.mkdir(parents=True, exist_ok=True)

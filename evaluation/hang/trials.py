@@ -30,9 +30,11 @@ def replay_release(predictor: HangPredictor, dataset_cfg, episodes: int, candida
     simulated until still and rendered (what a robot's camera would see), HangNet scores it,
     and the release is simulated too, so the model's choice, a random choice and the best
     candidate are all judged on what really happened."""
+    from evaluation.harness import Progress
     from synth.scenes import hanging
 
     log_rows = []
+    bar = Progress(episodes, "release replay", unit="episode")
     for e in range(episodes):
         ep_rng = np.random.default_rng([seed, e])
         base = hanging.sample(dataset_cfg, False, ep_rng)
@@ -45,6 +47,7 @@ def replay_release(predictor: HangPredictor, dataset_cfg, episodes: int, candida
             except hanging.PhysicsFailure:
                 results.append(None)
         ok = [k for k, r in enumerate(results) if r is not None]
+        bar.done(f"release episode {e}", "" if ok else "every candidate failed the physics checks")
         if not ok:
             continue
         by_position = {tuple(positions[k]): results[k] for k in ok}
@@ -52,6 +55,7 @@ def replay_release(predictor: HangPredictor, dataset_cfg, episodes: int, candida
         hanged = np.array([1 - results[k].fell for k in ok])
         log_rows.append({"episode": e, "grasp_vertex": base.grasp_vertex, "candidates": positions[ok].round(4).tolist(),
                          "p_fall": choice.scores.round(4).tolist(), "hanged": hanged.tolist(), "model_choice": choice.best})  # fmt: skip
+    bar.close()
     if not log_rows:
         raise RuntimeError("every candidate of every episode failed the physics checks")
     model = float(np.mean([r["hanged"][r["model_choice"]] for r in log_rows]))
@@ -87,6 +91,9 @@ def run(cfg):
     t0 = time.perf_counter()
     out = Path(cfg.out)
     data = Path(cfg.data_file)
+    if not data.is_file():
+        raise FileNotFoundError(f"data_file={data}: no such dataset file (make it with `make synth`, or `python -m synth "
+                                f"dataset=hanging num_examples=N out={data}`)")  # fmt: skip
     with h5py.File(data, "r") as f:
         m: dict = {"data": str(data), "fps": float(f.attrs["fps"]), "examples": int(f["fell"].shape[0]),
                    "data_summary": str(f.attrs.get("summary", "{}"))}  # fmt: skip
