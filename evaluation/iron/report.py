@@ -83,28 +83,45 @@ def table_7_6(rows: list[dict], flat: dict | None, band: str) -> Table:
     return t
 
 
-def figure_7_10(rows: list[dict], path: Path, title: str = "") -> None:
-    """Wrinkleness (eq. 7.7) and the ground truth's wrinkle height per iteration, per trial."""
+def flat_floor(flat: dict | None, band: str) -> float | None:
+    """The flat panel's wrinkleness (no wrinkle: the metric's floor) as ``band`` plans it."""
+    if not flat or flat.get("error"):
+        return None
+    return flat.get("plan_wrinkleness_raw") if band == "raw" else flat.get("plan_wrinkleness")
+
+
+def figure_7_10(rows: list[dict], path: Path, title: str = "", floor: float | None = None) -> None:
+    """Wrinkleness (eq. 7.7) and the ground truth's wrinkle height per iteration, per trial
+    (each trial's stop reason in the legend), with the flat panel's wrinkleness ``floor``."""
+    from matplotlib.ticker import MaxNLocator
+
     plt = report.plt()
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 5.0))
     for r in rows:
         it = r.get("iterations", [])
         if not it:
             continue
         x = [i["iteration"] for i in it]
-        lab = f"trial {r['spec']['index']} ({r['spec']['wrinkles']} wrinkle{'s' if r['spec']['wrinkles'] > 1 else ''})"
+        stop = r.get("error") or r.get("stop") or ""
+        lab = f"trial {r['spec']['index']} ({r['spec']['wrinkles']} wrinkle{'s' if r['spec']['wrinkles'] > 1 else ''}): {stop}"
         a.plot(x, [i["wrinkleness"] for i in it], "o-", label=lab)
         b.plot(x, [100 * i["wrinkle_height_m"] for i in it], "o-", label=lab)
+    if floor is not None:
+        a.axhline(floor, color="0.4", ls="--", lw=1, label=f"flat panel (no wrinkle): {floor:.3f}")
+    for ax in (a, b):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(alpha=0.3)
     a.set_xlabel("iteration (ironing passes before the scan)")
     a.set_ylabel("wrinkleness (eq. 7.7)")
     a.set_title("WiLD wrinkleness")
-    b.set_xlabel("iteration")
+    b.set_xlabel("iteration (ironing passes before the scan)")
     b.set_ylabel("wrinkle height (cm, ground truth)")
     b.set_title("highest node above the flat garment")
-    a.legend(fontsize=7)
+    handles, labels = a.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7, title="trial: stop reason", title_fontsize=7)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.17, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -154,7 +171,7 @@ def build(out: Path, rows: list[dict], run: dict) -> dict:
     for band, sel in metrics["table_7_6"].items():
         tabs.append(table_7_6(sel, flat, band))
         shown = tuple(metrics["calibration"]["wild_voxel_band"]) if band == "calibrated" else BAND
-        figure_7_10(sel, out / f"figure_7_10_{band}.png", f"{band} band {tuple(shown)}")
+        figure_7_10(sel, out / f"figure_7_10_{band}.png", f"{band} band {tuple(shown)}", flat_floor(flat, band))
         figures.append((f"Figure 7.10 ({band} band): wrinkleness per iteration", f"<p><img src='figure_7_10_{band}.png'></p>"))
     sections += [(t.title, t.html(title=False)) for t in tabs] + figures
     report.publish(out, metrics, run, sections, tabs)
