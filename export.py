@@ -1,9 +1,11 @@
 """Ship a HangNet or FoldNet checkpoint to robots: `python export.py ckpt=PATH out=DIR`.
 
-HangNet: ``DIR/model.onnx`` (dynamic batch), ``DIR/model.ts`` (TorchScript) and
-``DIR/model.json`` (input shape and dtype, preprocessing constants, output meaning and units,
-the training data's fingerprint, the git revision). Both exports take the *preprocessed* input
-(B, 1, 180, 240); model.json says how to make it from a metric depth image.
+HangNet: ``DIR/model.onnx`` (dynamic batch), ``DIR/model.pt2`` (`torch.export`; TorchScript,
+deprecated by PyTorch, is no longer written) and ``DIR/model.json``, the model card of
+`models.hangnet.model_card` (the camera the model expects, the preprocessing as a formula, what
+invalid pixels must be, the outputs with their units and frame, the decision threshold, the
+test metrics found beside the checkpoint, the weights' SHA-256, the training data's
+fingerprint, the git revision). Both exports take the *preprocessed* input (B, 1, 180, 240).
 
 FoldNet (recognised by its dense head): ``DIR/model.onnx`` (dynamic batch; input (B, 3, S, S)
 preprocessed RGB, output ``midline`` (B, 241, 3) metres, strip frame) and ``DIR/model.json``
@@ -12,6 +14,7 @@ preprocessed RGB, output ``midline`` (B, 241, 3) metres, strip frame) and ``DIR/
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -25,33 +28,11 @@ import torch
 from omegaconf import DictConfig
 
 from datasets.provenance import generator_string
-from models.hangnet import CLIP_M, INPUT_HW, INPUT_SHAPE
+from models.hangnet import INPUT_SHAPE, OUTPUTS, model_card
 from pipelines.checkpoint import read_checkpoint
-from pipelines.hang import DEPTH_SHAPE, HangPredictor
+from pipelines.hang import HangPredictor
 
 log = logging.getLogger("export")
-
-OUTPUTS = {
-    "classification": {
-        "name": "logit",
-        "shape": ["B"],
-        "meaning": "logit of P(fall); P(fall) = sigmoid(logit); fell = P > 0.5",
-        "units": "none",
-    },
-    "regression": {
-        "name": "com",
-        "shape": ["B", 3],
-        "meaning": "cloth centre of mass (x, y, z) at target_step after release, world frame",
-        "units": "m",
-    },
-    "trajectory": {
-        "name": "com_trajectory",
-        "shape": ["B", 51, 3],
-        "meaning": "cloth centre of mass at 24 fps from the release, world frame",
-        "units": "m",
-    },
-}
-
 
 @contextmanager
 def _staging(out: Path):
@@ -120,27 +101,13 @@ def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
             net, (example,), str(tmp / "model.onnx"), input_names=["input"], output_names=[out_name],
             dynamic_axes={"input": {0: "batch"}, out_name: {0: "batch"}}, opset_version=opset, dynamo=False,
         )  # fmt: skip
-        torch.jit.save(torch.jit.trace(net, example), str(tmp / "model.ts"))
-        card = {
-            "model": "HangNet",
-            "head": net.head,
-            "input": {"name": "input", "shape": ["B", *INPUT_SHAPE], "dtype": "float32"},
-            "preprocessing": {
-                "from": {
-                    "shape": list(DEPTH_SHAPE),
-                    "dtype": "float32",
-                    "units": "m",
-                    "meaning": "z-depth of the thesis camera, far clip for no return",
-                },
-                "clip_m": [0.0, CLIP_M],
-                "scale": "x = clip(depth, 0, 2) * (2 / 2) - 1, in [-1, 1]",
-                "resize": {"to": list(INPUT_HW), "mode": "bilinear", "antialias": True, "align_corners": False},
-                "reference": "models.hangnet.preprocess",
-            },
-            "output": OUTPUTS[net.head] | ({"target_step": hp.get("target_step")} if net.head == "regression" else {}),
-            "output_activation": net.output_activation,
-            **_card_tail(ckpt, meta),
-        }
+        batch = torch.export.Dim("batch", min=1, max=4096)
+        torch.export.save(torch.export.export(net, (example,), dynamic_shapes={"x": {0: batch}}), str(tmp / "model.pt2"))
+        files = {n: hashlib.sha256((tmp / n).read_bytes()).hexdigest() for n in ("model.onnx", "model.pt2")}
+        metrics_path = ckpt.parent.parent / "metrics.json"  # train.py's runs/<run>/checkpoints/<ckpt> and runs/<run>/metrics.json
+        run_metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+        test = {k: v for k, v in run_metrics.get("metrics", run_metrics).items() if k.startswith("test/")} or None
+        card = {**model_card(net, meta.get("laundrylab", {}).get("camera"), hp.get("target_step"), test, files), **_card_tail(ckpt, meta)}
         (tmp / "model.json").write_text(json.dumps(card, indent=1, sort_keys=True))
     log.info("exported %s -> %s", ckpt, out)
     return out

@@ -41,7 +41,12 @@ class HangingDataModule(SplitDataModule):
         from datasets.splits import fingerprint
 
         with h5py.File(self.path, "r") as f:
+            camera = None
+            if "camera_intrinsics" in f.attrs and "camera_pose" in f.attrs:  # the exported model card's camera
+                camera = {"intrinsics": [float(v) for v in f.attrs["camera_intrinsics"]],
+                          "world_from_camera": np.asarray(f.attrs["camera_pose"], float).tolist()}  # fmt: skip
             return {
+                "camera": camera,
                 "dataset": str(self.path),
                 "dataset_fingerprint": fingerprint(f),
                 "num_examples": int(f["fell"].shape[0]),

@@ -80,3 +80,61 @@ def preprocess(depth: torch.Tensor) -> torch.Tensor:
     clipped to [0, 2] m, scaled to [-1, 1] (2 d / 2 - 1), anti-aliased bilinear resize."""
     x = depth.clamp(0.0, CLIP_M) * (2.0 / CLIP_M) - 1.0
     return nn.functional.interpolate(x[:, None], size=INPUT_HW, mode="bilinear", align_corners=False, antialias=True)
+
+
+#: What each head outputs (the model card's ``output``).
+OUTPUTS = {
+    "classification": {"name": "logit", "shape": ["B"], "units": "none",
+                       "meaning": "logit of P(fall); P(fall) = sigmoid(logit); the cloth is predicted to fall when P(fall) > threshold"},
+    "regression": {"name": "com", "shape": ["B", 3], "units": "m",
+                   "meaning": "cloth centre of mass (x, y, z) at target_step after release, world frame"},
+    "trajectory": {"name": "com_trajectory", "shape": ["B", 51, 3], "units": "m",
+                   "meaning": "cloth centre of mass at 24 fps from the release (51 samples, 2.08 s), world frame"},
+}  # fmt: skip
+#: P(fall) above which `pipelines.hang.HangPredictor` and the reports call a cloth fallen.
+THRESHOLD = 0.5
+WORLD_FRAME = "the hanging scene's world frame: metres, z up, the floor at z = 0, the rack's top bar along y at x = 0"
+
+
+def model_card(net: HangNet, camera: dict | None, target_step: int | None = None, test_metrics: dict | None = None,
+               files: dict[str, str] | None = None) -> dict:  # fmt: skip
+    """The exported HangNet's ``model.json``: what a robot integrator needs to feed it and read
+    it. ``camera`` the training set's camera (`synth.config.CameraConfig` fields; None: not
+    recorded), ``test_metrics`` the run's test metrics, ``files`` {file name: SHA-256} of the
+    exported weights."""
+    from pipelines.hang import DEPTH_SHAPE
+
+    h, w = DEPTH_SHAPE
+    cam = None
+    if camera:
+        fx, fy, cx, cy, width, height = camera["intrinsics"]
+        cam = {"image_hw": [int(height), int(width)], "intrinsics_px": {"fx": fx, "fy": fy, "cx": cx, "cy": cy},
+               "model": "pinhole, no distortion; depth is z along the optical axis: pixel (u, v) = (fx X / Z + cx, fy Y / Z + cy)",
+               "world_from_camera": camera["world_from_camera"], "camera_axes": "OpenCV: x right, y down, z forward",
+               "world_frame": WORLD_FRAME,
+               "note": "the training set's nominal camera; the randomized preset jitters it (synth.config.CameraConfig)"}  # fmt: skip
+    card = {
+        "model": "HangNet",
+        "head": net.head,
+        "input": {"name": "input", "shape": ["B", *INPUT_SHAPE], "dtype": "float32", "memory_format": "NCHW"},
+        "camera": cam or "not recorded in the checkpoint (trained before it was): the thesis camera, synth.config.CameraConfig",
+        "preprocessing": {
+            "from": {"shape": [h, w], "dtype": "float32", "units": "m", "meaning": "z-depth image of that camera"},
+            "invalid_pixels": f"pixels that see nothing must hold the far clip (any value >= {CLIP_M:g} m), as in the training "
+                              "data; a sensor's no-return values (0, NaN, +inf) are refused by pipelines.hang.HangPredictor unless "
+                              "no_return='far' maps them to the far clip; negative depth is refused",
+            "formula": f"x = min(max(depth, 0), {CLIP_M:g}) * {2 / CLIP_M:g} - 1  (in [-1, 1]), then resized {h}x{w} -> "
+                       f"{INPUT_HW[0]}x{INPUT_HW[1]} bilinear with antialiasing, align_corners=False",
+            "clip_m": [0.0, CLIP_M],
+            "resize": {"to": list(INPUT_HW), "mode": "bilinear", "antialias": True, "align_corners": False},
+            "reference": "models.hangnet.preprocess",
+        },
+        "output": OUTPUTS[net.head] | ({"target_step": target_step} if net.head == "regression" else {})
+                  | ({"frame": WORLD_FRAME} if net.head != "classification" else {}),
+        "output_activation": net.output_activation,
+        "test_metrics": test_metrics or "not found beside the checkpoint (runs/<run>/metrics.json)",
+        "files_sha256": files or {},
+    }  # fmt: skip
+    if net.head == "classification":
+        card["decision"] = {"threshold": THRESHOLD, "rule": "fell = sigmoid(logit) > threshold"}
+    return card

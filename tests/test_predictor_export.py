@@ -14,12 +14,17 @@ def checkpoints(tmp_path_factory):
     """Plain checkpoints of each head (random weights, fixed seed)."""
     root = tmp_path_factory.mktemp("ckpt")
     paths = {}
+    camera = {"intrinsics": [288.6, 288.6, 160.0, 120.0, 320.0, 240.0], "world_from_camera": np.eye(4).tolist()}
     for head in ("classification", "regression", "trajectory"):
         torch.manual_seed(0)
         net = HangNet(head)
-        paths[head] = root / f"{head}.ckpt"
+        (root / head / "checkpoints").mkdir(parents=True)
+        paths[head] = root / head / "checkpoints" / "best.ckpt"  # as train.py lays a run out
+        extra = {"laundrylab": {"camera": camera}} if head == "classification" else {}  # the others: trained before cards had it
         torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
-                    "hyper_parameters": {"head": head, "output_activation": "linear", "target_step": 50}}, paths[head])  # fmt: skip
+                    "hyper_parameters": {"head": head, "output_activation": "linear", "target_step": 50}, **extra},
+                   paths[head])  # fmt: skip
+    (root / "classification" / "metrics.json").write_text(json.dumps({"metrics": {"test/f1_hanged": 0.61, "val/loss": 0.5}}))
     return paths
 
 
@@ -61,21 +66,34 @@ def test_choose_release_picks_the_lowest_p_fall(checkpoints):
 
 
 @pytest.mark.parametrize("head", ["classification", "trajectory"])
-def test_export_parity_onnx_torchscript_pytorch(checkpoints, tmp_path, head):
+def test_export_parity_onnx_torch_export_pytorch_and_the_model_card(checkpoints, tmp_path, head):
+    import hashlib
+
     from export import export
 
     out = export(checkpoints[head], tmp_path / "exp")
     card = json.loads((out / "model.json").read_text())
     assert card["input"]["shape"] == ["B", 1, 180, 240] and card["preprocessing"]["clip_m"] == [0.0, 2.0]
     assert card["head"] == head and "git" in card["generator"]
+    assert "far clip" in card["preprocessing"]["invalid_pixels"] and "x = min(max(depth, 0), 2) * 1 - 1" in card["preprocessing"]["formula"]
+    for name, digest in card["files_sha256"].items():
+        assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest
+    assert set(card["files_sha256"]) == {"model.onnx", "model.pt2"} and not (out / "model.ts").exists()
+    if head == "classification":
+        assert card["decision"]["threshold"] == 0.5
+        assert card["camera"]["intrinsics_px"]["fx"] == 288.6 and card["camera"]["world_from_camera"] == np.eye(4).tolist()
+        assert card["test_metrics"] == {"test/f1_hanged": 0.61}  # from the run's metrics.json beside the checkpoint
+    else:
+        assert "world frame" in card["output"]["frame"]
+        assert "not recorded" in card["camera"] and "not found" in card["test_metrics"]
     net = HangPredictor.from_checkpoint(checkpoints[head]).net
     sess = ort.InferenceSession(str(out / "model.onnx"))
-    ts = torch.jit.load(str(out / "model.ts"))
+    pt2 = torch.export.load(str(out / "model.pt2")).module()
     for batch in (1, 5):
         x = torch.randn(batch, *INPUT_SHAPE)
         ref = net(x).detach().numpy()
         assert np.abs(sess.run(None, {"input": x.numpy()})[0] - ref).max() <= 1e-4
-        assert np.abs(ts(x).detach().numpy() - ref).max() <= 1e-4
+        assert np.abs(pt2(x).detach().numpy() - ref).max() <= 1e-4
 
 
 class _Payload:

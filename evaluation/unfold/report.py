@@ -86,12 +86,13 @@ def headline(metrics: dict) -> list[dict]:
     return out
 
 
-def overlay(ax, plan, title: str = "", truth_layers: np.ndarray | None = None) -> None:
+def overlay(ax, plan, title: str = "", truth_layers: np.ndarray | None = None):
     """Thesis fig. 7.8 on one axis: the height map (mm), the simplified contour, the kept
     (cyan) and discarded (yellow) candidate paths, the highest region's outline, the fold edge
-    (red), the pick (o) and place (x) points; the true folded region dashed when given."""
+    (red), the pick (o) and place (x) points; the true folded region dashed when given. Returns
+    the height image (for a colourbar)."""
     h = np.where(plan.mask, plan.clusters.denoised if plan.clusters is not None else 0, np.nan) * 1e3
-    ax.imshow(h, cmap="viridis", interpolation="nearest")
+    image = ax.imshow(h, cmap="viridis", interpolation="nearest")
     c = np.vstack([plan.contour, plan.contour[:1]]) if len(plan.contour) else np.zeros((0, 2))
     ax.plot(c[:, 1], c[:, 0], "w-", lw=1)
     if plan.clusters is not None:
@@ -113,22 +114,46 @@ def overlay(ax, plan, title: str = "", truth_layers: np.ndarray | None = None) -
     ax.set_title(title or ("unfolded: " + plan.reason if plan.unfolded else ""), fontsize=7)
     ax.set_xticks([])
     ax.set_yticks([])
+    return image
+
+
+def overlay_legend():
+    """The handles of `overlay`'s marks, for one legend under the figure."""
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color="w", lw=1, markeredgecolor="k", label="contour (white)"),
+            Line2D([], [], color="orange", lw=1, label="highest region"),
+            Line2D([], [], color="c", lw=0.8, label="candidate path, kept"),
+            Line2D([], [], color="y", lw=0.8, label="candidate path, discarded"),
+            Line2D([], [], color="w", marker="^", ls="", markeredgecolor="k", label="path start"),
+            Line2D([], [], color="r", lw=2, label="fold edge"),
+            Line2D([], [], color="r", marker="o", mfc="none", ls="", label="pick"),
+            Line2D([], [], color="r", marker="x", ls="", label="place"),
+            Line2D([], [], color="red", lw=0.8, ls="--", label="true folded region (2+ layers)")]  # fmt: skip
 
 
 def overlays_figure(figure: list, path: Path) -> None:
-    """Figure 7.8: ``figure`` is [(spec, row, first plan, true layers)], one panel each."""
+    """Figure 7.8: ``figure`` is [(spec, row, first plan, true layers)]; one row per category,
+    one column per method, each panel with its height colourbar, one legend below."""
     plt = report.plt()
-    n = len(figure)
-    fig, axes = plt.subplots(n // 2 + n % 2, 2, figsize=(8, 3.2 * (n // 2 + 1)), squeeze=False)
-    for ax, (s, row, plan, layers) in zip(axes.ravel(), figure):
+    cats = list(dict.fromkeys(s.category for s, *_ in figure))
+    methods = list(dict.fromkeys(s.method for s, *_ in figure))
+    fig, axes = plt.subplots(len(cats), len(methods), figsize=(4.6 * len(methods), 3.3 * len(cats) + 1.0), squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for s, row, plan, layers in figure:
+        ax = axes[cats.index(s.category), methods.index(s.method)]
+        ax.axis("on")
         if plan is None:
-            ax.set_title(f"{s.category}: {row['error'][:60]}", fontsize=7)
+            ax.set_title(f"{s.category}, {s.method}: {row['error'][:60]}", fontsize=7)
+            ax.set_xticks([])
+            ax.set_yticks([])
             continue
         ok = "ok" if row["success"]["pick_place"] else "fail"
-        overlay(ax, plan, f"{s.category} #{s.index} {s.variant} {s.method}: pick & place {ok}", layers)
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    fig.tight_layout()
+        image = overlay(ax, plan, f"{s.category} #{s.index}, {s.variant}, {s.method} method: pick & place {ok}", layers)
+        fig.colorbar(image, ax=ax, fraction=0.04, pad=0.02).set_label("height above the table (mm)", fontsize=7)
+    fig.legend(handles=overlay_legend(), loc="lower center", ncol=5, fontsize=7, facecolor="0.85")
+    fig.tight_layout(rect=(0, 0.8 / (3.3 * len(cats) + 1.0), 1, 1))
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
