@@ -128,16 +128,32 @@ def test_sigkill_at_any_moment_then_rerun_ends_identical(reference, tmp_path):
     assert sha(out) == sha(reference), r.stderr
 
 
-def test_multirun_jobs_then_merge_equal_a_single_run(reference, tmp_path):
-    out = tmp_path / "m.h5"
+def multirun_then_merge(args: list[str], out: Path, launcher: str, shards: int) -> Path:
+    """``python -m synth -m`` with two jobs through ``launcher`` (merge=false), then
+    ``python -m synth.merge``; returns the merged file."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    cmd = [sys.executable, "-m", "synth", "-m", *BASE, f"out={out}", "job=0,1", "num_jobs=2", "merge=false"]
-    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert not out.exists() and len(list(Path(str(out) + ".parts").glob("shard-*.h5"))) == 2
+    cmd = [sys.executable, "-m", "synth", "-m", f"hydra/launcher={launcher}", *args, f"out={out}", "job=0,1", "num_jobs=2", "merge=false"]
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert not out.exists() and len(list(Path(str(out) + ".parts").glob("shard-*.h5"))) == shards
     r = subprocess.run([sys.executable, "-m", "synth.merge", str(out)], cwd=ROOT, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert sha(out) == sha(reference)
+    return out
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_multirun_jobs_then_merge_equal_a_single_run(reference, tmp_path, launcher):
+    assert sha(multirun_then_merge(BASE, tmp_path / "m.h5", launcher, 2)) == sha(reference)
+
+
+@pytest.mark.slow
+def test_the_strip_set_through_submitit_then_merge_equals_a_single_run(tmp_path):
+    from tests.conftest import TINY_STRIP
+
+    args = [a for a in TINY_STRIP if not a.startswith("num_trajectories")] + ["num_trajectories=4", "shard_size=2"]
+    single = tmp_path / "single.h5"
+    run_synth([*args, f"out={single}", "workers=1"])
+    assert sha(multirun_then_merge(args, tmp_path / "m.h5", "submitit_local", 2)) == sha(single)
 
 
 def test_merge_refuses_when_a_shard_is_missing(tmp_path):
