@@ -77,9 +77,10 @@ def train(cfg: DictConfig) -> dict:
         tested = trainer.test(model, datamodule=datamodule, ckpt_path=best or None, verbose=False, weights_only=True)
         metrics.update({k: float(v) for k, v in (tested[0] if tested else {}).items()})
     result = {"run_name": cfg.run_name, "best_checkpoint": best, "metrics": metrics, "config": OmegaConf.to_container(cfg, resolve=True)}
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(result, indent=1, sort_keys=True, default=str))
-    log.info("best checkpoint %s; metrics in %s", best, out / "metrics.json")
+    if trainer.is_global_zero:  # under DDP every rank gets here with the same reduced metrics; one writes them
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(result, indent=1, sort_keys=True, default=str))
+        log.info("best checkpoint %s; metrics in %s", best, out / "metrics.json")
     return result
 
 

@@ -125,3 +125,41 @@ def test_resuming_from_a_checkpoint_that_carries_code_does_not_run_it(tiny_train
     with pytest.raises(Exception, match="weights_only|Weights only"):
         _fit(tiny_train_data, tmp_path / "run", 1, resume=True)
     assert not marker.exists()
+
+
+@pytest.mark.slow
+def test_ddp_on_two_cpu_processes_reduces_validation_writes_once_and_resumes(tiny_train_data, tmp_path):
+    """``trainer=ddp trainer.devices=2 trainer.accelerator=cpu`` (gloo): two processes, each a
+    half of every global batch of 8. The logged val/loss is the mean over both ranks' batches:
+    the best checkpoint validated again in one process gives it back, within the difference
+    the DistributedSampler makes by padding the val split to an even count (one example twice,
+    at most a 1/len(val) share of the mean). Against a one-process run with the same global
+    batch only closeness is asked: the two ranks draw their own shuffles, so the weights
+    differ after the first step."""
+    from hydra.utils import instantiate
+    from lightning import Trainer
+
+    out = tmp_path / "ddp"
+    common = ["experiment=hangnet_classification", f"data.path={tiny_train_data}", "data.num_workers=0", "test=false",
+              "trainer.enable_progress_bar=false", "trainer.max_epochs=2"]  # fmt: skip
+    base = [*common, "data.batch_size=4", f"output_dir={out}", "trainer=ddp", "trainer.devices=2", "trainer.accelerator=cpu"]
+    r = _train_cli(*base)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]  # written once, by rank 0
+    m = json.loads((out / "metrics.json").read_text())["metrics"]  # the last epoch's, as train.py writes them
+    assert {"val/loss", "val/f1_fell"} <= set(m)
+    # the last epoch's weights validated in one process give back the val/loss logged under DDP
+    cfg = compose_train([*common, "data.batch_size=8", f"output_dir={tmp_path / 'check'}"])
+    model, dm = instantiate(cfg.model, _convert_="all"), instantiate(cfg.data)
+    model.load_state_dict(torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"])
+    again = Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False).validate(model, datamodule=dm, verbose=False)
+    n_val = len(dm.split["val"])
+    assert again[0]["val/loss"] == pytest.approx(m["val/loss"], rel=1.0 / n_val)
+    # resume: a third epoch from last.ckpt, under DDP
+    r = _train_cli(*[a if not a.startswith("trainer.max_epochs") else "trainer.max_epochs=3" for a in base], "ckpt_path=last")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)["epoch"] == 2
+    one = _train_cli(*common, "data.batch_size=8", f"output_dir={tmp_path / 'one'}")
+    assert one.returncode == 0, one.stderr[-3000:]
+    m1 = json.loads((tmp_path / "one" / "metrics.json").read_text())["metrics"]
+    assert abs(m1["val/loss"] - m["val/loss"]) < 0.5 * max(m1["val/loss"], m["val/loss"])
