@@ -34,6 +34,8 @@ register()
 log = logging.getLogger("train")
 # Lightning's own use of a torch API that torch deprecates: nothing a user can act on
 warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)` is deprecated")
+# a small set (the demo, tests) has fewer batches than the logging interval: the epoch means are still logged
+warnings.filterwarnings("ignore", message=r".*smaller than the logging interval")
 SIGTERM_STATUS = 143  # 128 + SIGTERM, what a shell reports for a process a signal stopped
 
 

@@ -27,8 +27,11 @@ class EpochLine(L.Callback):
     def on_validation_epoch_end(self, trainer, pl_module) -> None:
         if trainer.sanity_checking or not trainer.is_global_zero or trainer.progress_bar_callback is not None:
             return
-        m = {k: float(v) for k, v in trainer.callback_metrics.items() if not k.endswith("_step") and v.numel() == 1}
-        text = ", ".join(f"{k.removesuffix('_epoch')} {v:.4g}" for k, v in sorted(m.items()))
+        cm = trainer.callback_metrics
+        # a metric logged per step and per epoch appears as k, k_step and k_epoch: the epoch's mean only
+        m = {k.removesuffix("_epoch"): float(v) for k, v in cm.items()
+             if v.numel() == 1 and not k.endswith("_step") and f"{k}_epoch" not in cm}  # fmt: skip
+        text = ", ".join(f"{k} {v:.4g}" for k, v in sorted(m.items()))
         log.info("epoch %d/%d: %s (%.0f s)", trainer.current_epoch + 1, trainer.max_epochs, text, time.perf_counter() - self.t0)
 
 

@@ -325,6 +325,11 @@ def _render(cfg, scene, factory, dataset_yaml, randomize, todo, bounds, paths, c
     )
     pool = None
     if cfg.workers > 1 or scene.isolate:
+        if mp.get_start_method(allow_none=True) not in (None, "fork", "spawn", "forkserver"):
+            # a job of Hydra's joblib launcher runs in a loky worker, which makes "loky" the default
+            # start method; a forkserver child cannot set that up ("cannot find context for 'loky'")
+            # and the pool would respawn crashing workers for ever
+            mp.set_start_method("forkserver", force=True)
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["synth.writer", type(scene).__module__])
         pool = ctx.Pool(

@@ -73,6 +73,7 @@ def test_resumed_run_ends_with_the_same_metrics_and_weights(tiny_train_data, tmp
     full = _fit(tiny_train_data, tmp_path / "full", 2, workers=workers)
     epochs = [r.getMessage() for r in caplog.records if r.getMessage().startswith("epoch ")]
     assert [e.split(":")[0] for e in epochs] == ["epoch 1/2", "epoch 2/2"] and "val/loss" in epochs[-1]  # one line per epoch, bar off
+    assert all(e.count("train/loss ") == 1 for e in epochs)  # the epoch mean, not also the last step's
     _fit(tiny_train_data, tmp_path / "cut", 1, workers=workers)  # stands for a run killed after epoch 1
     resumed = _fit(tiny_train_data, tmp_path / "cut", 2, resume=True, workers=workers)
     assert resumed["metrics"]["val/loss"] == full["metrics"]["val/loss"]

@@ -147,13 +147,17 @@ def test_multirun_jobs_then_merge_equal_a_single_run(reference, tmp_path, launch
 
 
 @pytest.mark.slow
-def test_the_strip_set_through_submitit_then_merge_equals_a_single_run(tmp_path):
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_the_strip_set_through_a_launcher_then_merge_equals_a_single_run(tmp_path, launcher):
+    """The strip scene runs each trajectory in a forkserver child: under the joblib launcher
+    (loky workers, whose default start method a forkserver child cannot set up) its workers
+    crashed and the pool respawned them for ever."""
     from tests.conftest import TINY_STRIP
 
     args = [a for a in TINY_STRIP if not a.startswith("num_trajectories")] + ["num_trajectories=4", "shard_size=2"]
     single = tmp_path / "single.h5"
     run_synth([*args, f"out={single}", "workers=1"])
-    assert sha(multirun_then_merge(args, tmp_path / "m.h5", "submitit_local", 2)) == sha(single)
+    assert sha(multirun_then_merge(args, tmp_path / "m.h5", launcher, 2)) == sha(single)
 
 
 def test_merge_refuses_when_a_shard_is_missing(tmp_path):
