@@ -23,18 +23,19 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
+# The thesis's classifier settings scaled to a 15-minute, 2-core budget: 600 examples (~390 training
+# images) for 15 epochs at 3x the thesis's learning rate (1/25 of the examples, so far fewer steps).
 DEMO := reports/demo
 demo: $(STAMP)
-	$(BIN)/python -m synth num_examples=300 seed=0 out=$(DEMO)/hanging.h5 workers=$(WORKERS) overwrite=true
-	$(BIN)/python -m synth.preview $(DEMO)/hanging.h5 out=$(DEMO)/preview.png
+	$(BIN)/python -m synth num_examples=600 seed=0 out=$(DEMO)/hanging.h5 workers=$(WORKERS) overwrite=true
 	$(BIN)/python -m synth.summary $(DEMO)/hanging.h5 out=$(DEMO)/summary.json > /dev/null
 	rm -rf $(DEMO)/run
 	$(BIN)/python train.py experiment=hangnet_classification run_name=demo output_dir=$(DEMO)/run \
-		data.path=$(DEMO)/hanging.h5 trainer.max_epochs=5 trainer.enable_progress_bar=false
+		data.path=$(DEMO)/hanging.h5 trainer.max_epochs=15 model.lr=3e-4 trainer.enable_progress_bar=false
 	cp $(DEMO)/run/checkpoints/best.ckpt $(DEMO)/checkpoint.ckpt
 	$(BIN)/python evaluate.py name=demo data_file=$(DEMO)/hanging.h5 classifier=$(DEMO)/checkpoint.ckpt \
 		release.episodes=6 release.candidates=4 \
-		'label="DEMO: 300 synthesised examples, 5 epochs on ~190 training images. Not the thesis experiment (15,000 examples, 10 epochs): do not compare these numbers with the thesis."'
+		'label="DEMO: 600 synthesised examples, 15 epochs on ~390 training images at learning rate 3e-4. Not the thesis experiment (15,000 examples, 10 epochs at 1e-4): do not compare these numbers with the thesis."'
 	@echo "demo report: $(DEMO)/index.html (metrics $(DEMO)/metrics.json, checkpoint $(DEMO)/checkpoint.ckpt)"
 
 synth: $(STAMP)

@@ -87,7 +87,12 @@ def test_evaluate_writes_the_hanging_report(tiny_train_data, tmp_path):
     assert 0 <= m["release"]["random"] <= m["release"]["oracle"] <= 1 and 0 <= m["release"]["model"] <= m["release"]["oracle"]
     page = (out / "index.html").read_text()
     assert "confusion.png" in page and "mse_vs_time.png" in page and "Closing the loop" in page
-    for png in ("confusion.png", "mse_vs_time.png", "mae_vs_time.png"):
+    hist = m["classification"]["p_fall_histogram"]
+    assert len(hist["edges"]) == 21 and sum(hist["hanged"]) == test["hanged"]["support"] and sum(hist["floor"]) == test["floor"]["support"]
+    assert "p_fall.png" in page and "preview.png" in page
+    data = page.split("<h2>Data</h2>")[1].split("<h2>")[0]
+    assert "<table" in data and "hanged" in data and '"params"' not in data and "{" not in data
+    for png in ("confusion.png", "mse_vs_time.png", "mae_vs_time.png", "p_fall.png", "preview.png"):
         assert (out / png).read_bytes()[:4] == b"\x89PNG"
 
 

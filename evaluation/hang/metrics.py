@@ -59,6 +59,16 @@ def _predict_part(predictor: HangPredictor, data: Path, rows: np.ndarray) -> tup
     return np.concatenate(probs), np.concatenate(fells).astype(int)
 
 
+#: Bin edges of the P(fall) histogram in the report (20 bins of 0.05).
+P_FALL_BINS = np.linspace(0.0, 1.0, 21)
+
+
+def p_fall_histogram(prob: np.ndarray, fell: np.ndarray) -> dict:
+    """Counts of the predicted P(fall) per bin of `P_FALL_BINS`, split by the true class."""
+    return {"edges": P_FALL_BINS.round(2).tolist(),
+            **{c: np.histogram(prob[fell == k], bins=P_FALL_BINS)[0].tolist() for k, c in enumerate(CLASSES)}}  # fmt: skip
+
+
 def tune_threshold(prob: np.ndarray, fell: np.ndarray) -> float:
     """The P(fall) threshold that maximises the mean of the two classes' F1 (on validation)."""
     grid = np.linspace(0.05, 0.95, 91)
@@ -74,7 +84,8 @@ def evaluate_classifier(predictor: HangPredictor, data: Path, subset: int = 200,
     pred = (prob > 0.5).astype(int)
     sub = np.sort(np.random.default_rng(seed).choice(len(prob), size=min(subset, len(prob)), replace=False))
     out = {"test": class_report(fell, pred), "subset": class_report(fell[sub], pred[sub]), "subset_size": len(sub),
-           "num_test": len(prob), "p_fall": prob.tolist(), "fell": fell.tolist()}  # fmt: skip
+           "num_test": len(prob), "p_fall": prob.tolist(), "fell": fell.tolist(),
+           "p_fall_histogram": p_fall_histogram(prob, fell)}  # fmt: skip
     if tune and len(split["val"]):
         t = tune_threshold(*_predict_part(predictor, data, split["val"]))
         out["tuned_threshold"] = t

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import html
+import json
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,13 @@ def confusion_figure(panels: list[tuple[str, list]], path: Path) -> None:
     fig, axes = plt.subplots(1, len(panels), figsize=(4.0 * len(panels), 3.6), squeeze=False)
     for ax, (title, matrix) in zip(axes[0], panels):
         m = np.asarray(matrix)
-        ax.imshow(m, cmap="Blues")
+        ax.imshow(m, cmap="Blues", vmin=0, vmax=max(int(m.max()), 1))
+        rows = m.sum(1, keepdims=True).clip(min=1)
         for i in range(2):
             for j in range(2):
-                ax.text(j, i, str(m[i, j]), ha="center", va="center", color="w" if m[i, j] > m.max() / 2 else "k")
+                dark = m[i, j] > m.max() / 2
+                ax.text(j, i, f"{m[i, j]}\n{m[i, j] / rows[i, 0]:.0%} of row", ha="center", va="center", fontsize=12,
+                        fontweight="bold", color="w" if dark else "k")  # fmt: skip
         ax.set_xticks([0, 1], ["hanged", "floor"])
         ax.set_yticks([0, 1], ["hanged", "floor"])
         ax.set_xlabel("predicted")
@@ -34,6 +38,60 @@ def confusion_figure(panels: list[tuple[str, list]], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def p_fall_figure(hist: dict, path: Path, threshold: float = 0.5, tuned: float | None = None) -> None:
+    """Histogram of the predicted P(fall) on the test split, stacked by the true class, with the
+    decision threshold(s)."""
+    plt = report.plt()
+    edges = np.asarray(hist["edges"])
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    w, left = np.diff(edges), edges[:-1]
+    ax.bar(left, hist["hanged"], width=w, align="edge", color="tab:green", edgecolor="k", lw=0.4, label="true: hanged")
+    ax.bar(left, hist["floor"], width=w, align="edge", bottom=hist["hanged"], color="tab:red", edgecolor="k", lw=0.4,
+           label="true: floor")  # fmt: skip
+    ax.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:g} (thesis)")
+    if tuned is not None:
+        ax.axvline(tuned, color="0.4", ls=":", lw=1.2, label=f"threshold {tuned:.2f} (tuned on validation)")
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("predicted P(fall)")
+    ax.set_ylabel("test examples")
+    ax.yaxis.get_major_locator().set_params(integer=True)
+    ax.set_title("HangNet's P(fall) on the test split, by the true outcome", fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def data_section(m: dict) -> str:
+    """The dataset: its counts as a table, the randomised parameters that vary (min, mean, max),
+    and the preview grid when the evaluation rendered one."""
+    try:
+        summary = json.loads(m.get("data_summary") or "{}")
+    except json.JSONDecodeError:
+        summary = {}
+    t = Table(["quantity", "value"], title=f"{m['data']}: {m['examples']} examples")
+    n = summary.get("num_examples", m["examples"])
+    if "hanged" in summary:
+        t.add(["hanged", f"{summary['hanged']} ({summary['hanged'] / max(n, 1):.1%})"])
+        t.add(["fell to the floor", f"{summary.get('fell', n - summary['hanged'])}"])
+    for k, label in (("settle_time_mean", "settle time, mean (s)"), ("settle_time_max", "settle time, max (s)"),
+                     ("redrawn_examples", "examples redrawn (physics checks)")):  # fmt: skip
+        if k in summary:
+            v = summary[k]
+            t.add([label, f"{v:.2f}" if isinstance(v, float) else v])
+    body = t.html()
+    varying = {k: v for k, v in sorted(summary.get("params", {}).items()) if isinstance(v, dict) and v.get("std", 0) > 0}
+    if varying:
+        p = Table(["parameter", "min", "mean", "max"])
+        for k, v in varying.items():
+            p.add([k, *(f"{v[q]:.4g}" for q in ("min", "mean", "max"))])
+        body += f"<details><summary>randomised parameters ({len(varying)})</summary>{p.html()}</details>"
+    if m.get("preview"):
+        body += (f"<p><img src='{html.escape(m['preview'])}' style='max-width:100%'></p><p>Depth maps as the network sees them "
+                 "(clipped at 2 m) with their label, and the CoM trajectories of the same examples.</p>")  # fmt: skip
+    return body
 
 
 def _finish(fig, ax, fps: float, ylabel: str, title: str, path: Path) -> None:
@@ -112,8 +170,7 @@ def build(out: Path, m: dict, run: dict) -> dict:
     m["label"] = cfg.label or LABEL
     m["thesis"] = {"table_7_1": THESIS_TABLE_7_1, "table_7_2": THESIS_TABLE_7_2}
     m["summary"] = headline(m)
-    data = f"<p>{html.escape(m['data'])}: {m['examples']} examples; summary {html.escape(m['data_summary'][:400])}</p>"
-    sections = [report.setup_section(run), ("Data", data)]
+    sections = [report.setup_section(run), ("Data", data_section(m))]
     if "classification" in m:
         cls = m["classification"]
         panels = [(f"ours, test split ({cls['num_test']})", cls["test"]["confusion"]),
@@ -126,7 +183,11 @@ def build(out: Path, m: dict, run: dict) -> dict:
         t2 = class_table([(f"ours, {cls['subset_size']}-example subset", cls["subset"]),
                           ("thesis table 7.2 model (200)", THESIS_TABLE_7_2["model"]),
                           ("thesis table 7.2 human baseline (200)", THESIS_TABLE_7_2["human"])], "Table 7.2")  # fmt: skip
-        sections.append(("Classification (thesis table 7.1)", t1.html() + "<p><img src='confusion.png'></p>"))
+        figs = "<p><img src='confusion.png'></p>"
+        if "p_fall_histogram" in cls:
+            p_fall_figure(cls["p_fall_histogram"], out / "p_fall.png", tuned=cls.get("tuned_threshold"))
+            figs += "<p><img src='p_fall.png'></p>"
+        sections.append(("Classification (thesis table 7.1)", t1.html() + figs))
         sections.append(("Subset against the human baseline (thesis table 7.2)", t2.html()))
     traj, per_step = m.get("trajectory"), m.get("regression_per_step")
     if traj or per_step:

@@ -111,5 +111,9 @@ def run(cfg):
         rel = replay_release(predictor, ds_cfg, cfg.release.episodes, cfg.release.candidates, cfg.seed)
         m["release"] = {"model": rel.model, "random": rel.random, "oracle": rel.oracle, "episodes": rel.episodes,
                         "candidates": cfg.release.candidates}  # fmt: skip
+    from synth.preview import hanging_preview
+
+    out.mkdir(parents=True, exist_ok=True)
+    m["preview"] = hanging_preview(data, out / "preview.png").name
     run = write_run(out, "hang", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
     return report.build(out, m, run)
