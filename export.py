@@ -87,8 +87,16 @@ def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17) -> Path:
     return out
 
 
-def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
-    ckpt, out = Path(ckpt), Path(out)
+FORMATS = ("onnx", "pt2")
+
+
+def export(ckpt: str | Path, out: str | Path, opset: int = 17, formats: tuple[str, ...] | list[str] = FORMATS) -> Path:
+    """Write ``out`` from ``ckpt``; ``formats`` the HangNet weight files among ``onnx``
+    (``model.onnx``) and ``pt2`` (``model.pt2``); FoldNet is exported as ONNX only. The model
+    card's ``files_sha256`` lists the files written."""
+    ckpt, out, formats = Path(ckpt), Path(out), tuple(formats)
+    if not formats or set(formats) - set(FORMATS) or len(set(formats)) != len(formats):
+        raise ValueError(f"formats must be a non-empty list of distinct names from {list(FORMATS)}, got {list(formats)}")
     meta, state, hp = read_checkpoint(ckpt, "HangNet or FoldNet")
     if "head.3.weight" in state:  # FoldNet's dense head; HangNet has none
         return export_foldnet(ckpt, out, meta, opset)
@@ -97,13 +105,15 @@ def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
     with _staging(out) as tmp:
         example = torch.zeros(2, *INPUT_SHAPE)
         out_name = OUTPUTS[net.head]["name"]
-        torch.onnx.export(
-            net, (example,), str(tmp / "model.onnx"), input_names=["input"], output_names=[out_name],
-            dynamic_axes={"input": {0: "batch"}, out_name: {0: "batch"}}, opset_version=opset, dynamo=False,
-        )  # fmt: skip
-        batch = torch.export.Dim("batch", min=1, max=4096)
-        torch.export.save(torch.export.export(net, (example,), dynamic_shapes={"x": {0: batch}}), str(tmp / "model.pt2"))
-        files = {n: hashlib.sha256((tmp / n).read_bytes()).hexdigest() for n in ("model.onnx", "model.pt2")}
+        if "onnx" in formats:
+            torch.onnx.export(
+                net, (example,), str(tmp / "model.onnx"), input_names=["input"], output_names=[out_name],
+                dynamic_axes={"input": {0: "batch"}, out_name: {0: "batch"}}, opset_version=opset, dynamo=False,
+            )  # fmt: skip
+        if "pt2" in formats:
+            batch = torch.export.Dim("batch", min=1, max=4096)
+            torch.export.save(torch.export.export(net, (example,), dynamic_shapes={"x": {0: batch}}), str(tmp / "model.pt2"))
+        files = {f"model.{n}": hashlib.sha256((tmp / f"model.{n}").read_bytes()).hexdigest() for n in formats}
         metrics_path = ckpt.parent.parent / "metrics.json"  # train.py's runs/<run>/checkpoints/<ckpt> and runs/<run>/metrics.json
         run_metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
         test = {k: v for k, v in run_metrics.get("metrics", run_metrics).items() if k.startswith("test/")} or None
@@ -116,7 +126,7 @@ def export(ckpt: str | Path, out: str | Path, opset: int = 17) -> Path:
 @hydra.main(version_base="1.3", config_path="configs", config_name="export")
 def main(cfg: DictConfig) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    export(cfg.ckpt, cfg.out, cfg.opset)
+    export(cfg.ckpt, cfg.out, cfg.opset, list(cfg.formats))
 
 
 if __name__ == "__main__":

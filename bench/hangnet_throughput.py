@@ -5,6 +5,8 @@
 1. Training throughput (images/s, forward + backward + Adam step, batch 32) fed by the real
    DataLoader (lazy h5py per worker) against the same steps on an in-memory batch, measured
    in the same run; the ratio must be >= 0.90 (the loader is never the bottleneck).
+   The loader alone (batches drawn and dropped) gives the images/s ceiling of the input path at
+   that worker count: the rate a faster accelerator could be fed at.
 2. Inference latency, PyTorch vs ONNX Runtime, batch 1 and 32 (CPU).
 """
 
@@ -65,6 +67,8 @@ def main() -> None:
     print(f"  in-memory tensors: {mem_rate:7.1f} images/s")
     print(f"  real DataLoader  : {load_rate:7.1f} images/s")
     print(f"  ratio            : {load_rate / mem_rate:7.2f} (target >= 0.90)")
+    alone = throughput(lambda b: len(b["fell"]), loader_batches(), 4 * args.steps, warmup=3)
+    print(f"  DataLoader alone : {alone:7.1f} images/s (no training step: the input path's ceiling)")
 
     import onnxruntime as ort
 

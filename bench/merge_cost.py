@@ -1,12 +1,14 @@
 """Benchmark of the dataset writer's merge (`synth.writer.merge`) as the shard count grows.
 
     python bench/merge_cost.py [--examples 64] [--shards 4 16 64] [--workers 2]
+    python bench/merge_cost.py --parts OUT.h5     # an unmerged multirun's OUT.h5.parts, as shipped
 
 The same hanging examples (thesis preset, seed 0) are rendered once per shard count with
 ``merge=false`` (``shard_size`` = examples / shards), then each set of shards is merged from a
 copy, timed: wall seconds, milliseconds per example and per shard, and the ratio against the
 fewest shards (the baseline, measured in the same run). The merge copies every row through one
 process into one HDF5 file, so its cost per example is what bounds a cluster-sized set.
+``--parts`` times the merge of an existing set of shards (copied first, left as they are).
 """
 
 from __future__ import annotations
@@ -47,7 +49,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--examples", type=int, default=64)
     ap.add_argument("--shards", type=int, nargs="+", default=[4, 16, 64])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--parts", type=Path, help="OUT.h5 whose OUT.h5.parts holds unmerged shards: time their merge")
     a = ap.parse_args(argv)
+    if a.parts:
+        import json
+
+        manifest = json.loads((Path(str(a.parts) + ".parts") / "manifest.json").read_text())
+        with tempfile.TemporaryDirectory(prefix="laundrylab-merge-") as tmp:
+            sec = timed_merge(a.parts, Path(tmp) / "merged.h5")
+            size = (Path(tmp) / "merged.h5").stat().st_size
+        n, k = manifest["num_examples"], manifest["num_shards"]
+        print(f"merge of {a.parts}.parts: {n} examples in {k} shards of {manifest['shard_size']}, one process")
+        print(f"  {sec:.2f} s wall, {1e3 * sec / n:.2f} ms per example, {1e3 * sec / k:.1f} ms per shard, file {size / 1e6:.1f} MB")
+        return
     for s in a.shards:
         if s < 1 or a.examples % s:
             raise SystemExit(f"--shards: each count must divide --examples ({a.examples}), got {s}")

@@ -2,6 +2,7 @@
 ckpt: ???
 out: ???
 opset: 17
+formats: [onnx, pt2]
 
 hydra:
   help:
@@ -15,6 +16,7 @@ hydra:
         ckpt=PATH                  a checkpoint written by train.py (read with weights_only=True)
         out=DIR                    the folder to write (model.onnx, model.pt2, model.json)
         opset=N                    the ONNX opset (default 17)
+        formats=[onnx,pt2]         the HangNet weight files to write (model.onnx, model.pt2)
 
       Hydra: --cfg job (print the composed config), -m (multirun), --info, --hydra-help (all of Hydra's flags)
   output_subdir: null

@@ -70,9 +70,10 @@ class FoldNetModule(StepsModule):
         truth = batch["midline"].to(pred.dtype)
         loss = nn.functional.mse_loss(pred, truth)
         n = len(truth)
-        sync = stage != "train"  # under DDP: validation and test epoch means over every rank's batches
-        self.log(f"{stage}/loss", loss, prog_bar=stage != "test", on_epoch=True, on_step=stage == "train", batch_size=n, sync_dist=sync)
+        # under DDP every logged number is the mean over all ranks' batches (one scalar all-reduce a
+        # step next to the gradients' all-reduce)
+        self.log(f"{stage}/loss", loss, prog_bar=stage != "test", on_epoch=True, on_step=stage == "train", batch_size=n, sync_dist=True)
         if stage != "train":
             self.log(f"{stage}/mean_error_m", mean_point_error(pred.float(), truth.float()).mean(), on_epoch=True, batch_size=n,
-                     sync_dist=sync)  # fmt: skip
+                     sync_dist=True)  # fmt: skip
         return loss

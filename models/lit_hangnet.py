@@ -76,10 +76,10 @@ class HangNetModule(StepsModule):
         out = self(batch["depth"])
         y = self._target(batch)
         loss = self.loss(out, y)
-        # sync_dist: under DDP the epoch's validation and test numbers are the mean over every rank's batches
-        sync = stage != "train"
+        # sync_dist: under DDP every logged number is the mean over all ranks' batches (one scalar
+        # all-reduce a step next to the gradients' all-reduce)
         self.log(f"{stage}/loss", loss, prog_bar=stage != "test", on_epoch=True, on_step=stage == "train", batch_size=len(y),
-                 sync_dist=sync)  # fmt: skip
+                 sync_dist=True)  # fmt: skip
         if self.net.head == "classification" and stage != "train":
             p = torch.sigmoid(out)
             for name in ("precision", "recall", "f1"):
@@ -88,5 +88,5 @@ class HangNetModule(StepsModule):
                 self.log(f"{stage}/{name}_fell", m, on_epoch=True, batch_size=len(y))
         elif stage != "train":
             err = out - y
-            self.log(f"{stage}/mse", (err**2).sum(-1).mean(), on_epoch=True, batch_size=len(y), sync_dist=sync)
+            self.log(f"{stage}/mse", (err**2).sum(-1).mean(), on_epoch=True, batch_size=len(y), sync_dist=True)
         return loss

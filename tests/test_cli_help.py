@@ -11,7 +11,7 @@ HYDRA_APPS = {  # command -> options its help must list before Hydra's flags
     ("-m", "synth"): ["num_examples=N", "num_trajectories=T", "workers=K", "job=J num_jobs=N"],
     ("train.py",): ["experiment=NAME", "ckpt_path=last|PATH", "trainer=cpu|gpu|ddp"],
     ("evaluate.py",): ["task=hang|unfold|iron|fold|fold_control", "name=NAME", "resume=same|any"],
-    ("export.py",): ["ckpt=PATH", "out=DIR", "opset=N"],
+    ("export.py",): ["ckpt=PATH", "out=DIR", "opset=N", "formats=[onnx,pt2]"],
 }
 
 
@@ -27,7 +27,8 @@ def test_hydra_apps_help_lists_their_own_options_first(app):
     assert "dataset: hanging, strip" not in out  # no other app's config groups
 
 
-@pytest.mark.parametrize("module", ["synth.preview", "synth.summary", "synth.merge", "datasets.zenodo", "evaluation.report"])
+@pytest.mark.parametrize("module", ["synth.preview", "synth.summary", "synth.merge", "datasets.zenodo", "datasets.examples",
+                                    "evaluation.report"])
 @pytest.mark.parametrize("flag", ["-h", "--help"])
 def test_small_tools_take_h_and_print_their_usage(module, flag, capsys):
     import importlib

@@ -101,3 +101,42 @@ def test_val_frames_is_a_fixed_random_subset_across_the_validation_trajectories(
     assert len(StripDataModule(str(tiny_strip), val_frames=10**6).dataset("val")) == len(full)
     with pytest.raises(ValueError, match="val_frames"):
         StripDataModule(str(tiny_strip), val_frames=0)
+
+
+@pytest.mark.slow
+def test_foldnet_ddp_on_two_cpu_processes_reduces_validation_writes_once_and_resumes(tiny_strip, tmp_path):
+    """``trainer=ddp trainer.devices=2 trainer.accelerator=cpu`` (gloo), global batch 4 (2 a
+    rank): the logged val/mean_error_m is the mean over both ranks, so the last weights validated
+    again in one process give it back within the share the DistributedSampler's padding to an
+    even count can move (one frame counted twice: 1/len(val)); checkpoints are written once and
+    a third epoch resumes from last.ckpt. Against a one-process run of the same global batch only
+    closeness is asked (each rank draws its own frames, so the weights part after one step)."""
+    import subprocess
+    import sys
+
+    from lightning import Trainer
+
+    from tests.conftest import ROOT
+
+    def cli(*args):
+        r = subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, r.stderr[-3000:]
+
+    common = ["experiment=foldnet", f"data.path={tiny_strip}", "test=false", "data.frames_per_epoch=8", "trainer.max_epochs=2", *SMALL]
+    common = [a for a in common if not a.startswith("data.batch_size")]
+    out = tmp_path / "ddp"
+    base = [*common, "data.batch_size=2", f"output_dir={out}", "trainer=ddp", "trainer.devices=2", "trainer.accelerator=cpu"]
+    cli(*base)
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]
+    m = json.loads((out / "metrics.json").read_text())["metrics"]
+    cfg = compose_train([*common, "data.batch_size=4", f"output_dir={tmp_path / 'check'}"])
+    model, dm = instantiate(cfg.model, _convert_="all"), instantiate(cfg.data)
+    model.load_state_dict(torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"])
+    again = Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False).validate(model, datamodule=dm, verbose=False)
+    n_val = len(dm.val_dataloader().dataset)
+    assert again[0]["val/mean_error_m"] == pytest.approx(m["val/mean_error_m"], rel=1.0 / n_val)
+    cli(*[a if a != "trainer.max_epochs=2" else "trainer.max_epochs=3" for a in base], "ckpt_path=last")
+    assert torch.load(out / "checkpoints" / "last.ckpt", weights_only=True)["epoch"] == 2
+    cli(*common, "data.batch_size=4", f"output_dir={tmp_path / 'one'}")
+    m1 = json.loads((tmp_path / "one" / "metrics.json").read_text())["metrics"]
+    assert abs(m1["val/mean_error_m"] - m["val/mean_error_m"]) < 0.5 * max(m1["val/mean_error_m"], m["val/mean_error_m"])

@@ -170,3 +170,15 @@ def test_depth_no_return_pixels_are_refused_or_mapped_to_the_far_clip_on_request
                 p.predict(d)
     with pytest.raises(ValueError, match="no_return must be one of"):
         HangPredictor.from_checkpoint(checkpoints["classification"], no_return="zero")
+
+
+def test_export_formats_writes_only_the_named_files_and_refuses_unknown_ones(checkpoints, tmp_path):
+    from export import export
+
+    out = export(checkpoints["classification"], tmp_path / "onnx_only", formats=["onnx"])
+    card = json.loads((out / "model.json").read_text())
+    assert sorted(p.name for p in out.iterdir()) == ["model.json", "model.onnx"] and set(card["files_sha256"]) == {"model.onnx"}
+    for bad in ([], ["ts"], ["onnx", "onnx"]):
+        with pytest.raises(ValueError, match=r"formats must be .*\['onnx', 'pt2'\]"):
+            export(checkpoints["classification"], tmp_path / "bad", formats=bad)
+    assert not (tmp_path / "bad").exists()
