@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 WORKERS ?= 2
 NEED_KB := 7000000
 
-.PHONY: install test demo synth train report export lint bench
+.PHONY: install test demo synth train report export weights lint bench
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -59,6 +59,18 @@ bench: $(STAMP)
 	$(BIN)/python bench/synth_strip.py
 	$(BIN)/python bench/hangnet_throughput.py $(DEMO)/hanging.h5
 	$(BIN)/python bench/plan_unfold.py
+
+# The committed weights/ (HangNet classifier and trajectory model, ONNX + model card, two example
+# depth images): the thesis's training settings on a 3000-example set (the thesis: 15,000), so that
+# the whole recipe runs on a 2-core machine in about an hour. Resumable like `make train`.
+SHIP := data/hanging_3000.h5
+weights: $(STAMP)
+	test -f $(SHIP) || $(BIN)/python -m synth dataset=hanging preset=thesis num_examples=3000 seed=0 out=$(SHIP) workers=$(WORKERS)
+	$(BIN)/python train.py experiment=hangnet_classification data.path=$(SHIP) run_name=ship_hangnet_classification ckpt_path=last trainer.enable_progress_bar=false
+	$(BIN)/python train.py experiment=hangnet_trajectory data.path=$(SHIP) run_name=ship_hangnet_trajectory ckpt_path=last trainer.enable_progress_bar=false
+	$(BIN)/python export.py ckpt=runs/ship_hangnet_classification/checkpoints/best.ckpt out=weights/hangnet_classification 'formats=[onnx]'
+	$(BIN)/python export.py ckpt=runs/ship_hangnet_trajectory/checkpoints/best.ckpt out=weights/hangnet_trajectory 'formats=[onnx]'
+	$(BIN)/python -m datasets.examples $(SHIP) weights/examples.npz
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

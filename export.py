@@ -34,6 +34,7 @@ from pipelines.hang import HangPredictor
 
 log = logging.getLogger("export")
 
+
 @contextmanager
 def _staging(out: Path):
     """A temp dir beside ``out`` that replaces ``out`` when the block succeeds and is removed
@@ -42,6 +43,9 @@ def _staging(out: Path):
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
     try:
         yield tmp
+        umask = os.umask(0)
+        os.umask(umask)
+        tmp.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; the export is an ordinary folder
         if out.exists():
             shutil.rmtree(out)
         os.replace(tmp, out)

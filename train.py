@@ -36,6 +36,8 @@ log = logging.getLogger("train")
 warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)` is deprecated")
 # a small set (the demo, tests) has fewer batches than the logging interval: the epoch means are still logged
 warnings.filterwarnings("ignore", message=r".*smaller than the logging interval")
+# Lightning's advert for its cloud logger, printed by every Trainer that has another logger
+logging.getLogger("lightning.pytorch.utilities.rank_zero").addFilter(lambda r: "litlogger" not in r.getMessage())
 SIGTERM_STATUS = 143  # 128 + SIGTERM, what a shell reports for a process a signal stopped
 
 

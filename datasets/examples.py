@@ -28,7 +28,7 @@ def write_examples(data: str | Path, out: str | Path, n: int = 2) -> Path:
         raise ValueError(f"out must end with .npz, got {out}")
     test = load_split(data)["test"]
     with open_checked(data, kind="hanging") as f:
-        fell = f["fell"][test.tolist()].astype(np.uint8)
+        fell = f["fell"][:][test].astype(np.uint8)  # whole column: h5py wants increasing indices, a split's are not
         by_class = [test[fell == 0].tolist(), test[fell == 1].tolist()]
         rows = []
         for k in range(n):
@@ -36,8 +36,12 @@ def write_examples(data: str | Path, out: str | Path, n: int = 2) -> Path:
             if pool:
                 rows.append(pool.pop(0))
         rows = sorted(rows, key=lambda r: (int(f["fell"][r]), r))
-        arrays = {"depth": f["depth"][rows].astype(np.float32), "fell": f["fell"][rows].astype(np.uint8),
-                  "com_trajectory": f["com_trajectory"][rows].astype(np.float32), "row": np.asarray(rows, np.int64),
+
+        def take(name: str, dtype) -> np.ndarray:
+            return np.stack([f[name][r] for r in rows]).astype(dtype)
+
+        arrays = {"depth": take("depth", np.float32), "fell": take("fell", np.uint8),
+                  "com_trajectory": take("com_trajectory", np.float32), "row": np.asarray(rows, np.int64),
                   "source": np.asarray(fingerprint(f))}  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp.npz")

@@ -1,4 +1,5 @@
 import json
+import os
 
 import numpy as np
 import onnxruntime as ort
@@ -178,6 +179,9 @@ def test_export_formats_writes_only_the_named_files_and_refuses_unknown_ones(che
     out = export(checkpoints["classification"], tmp_path / "onnx_only", formats=["onnx"])
     card = json.loads((out / "model.json").read_text())
     assert sorted(p.name for p in out.iterdir()) == ["model.json", "model.onnx"] and set(card["files_sha256"]) == {"model.onnx"}
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o777 & ~umask  # an ordinary folder, not the staging dir's 0700
     for bad in ([], ["ts"], ["onnx", "onnx"]):
         with pytest.raises(ValueError, match=r"formats must be .*\['onnx', 'pt2'\]"):
             export(checkpoints["classification"], tmp_path / "bad", formats=bad)

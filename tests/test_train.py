@@ -70,7 +70,9 @@ def test_resumed_run_ends_with_the_same_metrics_and_weights(tiny_train_data, tmp
     import logging
 
     caplog.set_level(logging.INFO, logger="train")
+    caplog.set_level(logging.INFO, logger="lightning.pytorch.utilities.rank_zero")
     full = _fit(tiny_train_data, tmp_path / "full", 2, workers=workers)
+    assert not [r for r in caplog.records if "litlogger" in r.getMessage()]  # Lightning's advert filtered
     epochs = [r.getMessage() for r in caplog.records if r.getMessage().startswith("epoch ")]
     assert [e.split(":")[0] for e in epochs] == ["epoch 1/2", "epoch 2/2"] and "val/loss" in epochs[-1]  # one line per epoch, bar off
     assert all(e.count("train/loss ") == 1 for e in epochs)  # the epoch mean, not also the last step's
