@@ -1,0 +1,84 @@
+"""Two unfolding runs compared on the trials they share (same category, index, variant, method
+and seed), from their ``trials.jsonl`` alone: no simulation, and a run still in progress (rows
+only, no ``run.json``) can be read.
+
+    python -m evaluation.diagnostics.unfold_paired reports/unfold_crease reports/unfold
+
+Prints a Markdown table, one row per variant, method and run: the shared trials, the thesis's
+three stages' successes (segmentation, clustering, pick & place; `evaluation.unfold.metrics`
+defines them), how many were unfolded (true coverage >= 95% when the trial ended) within three
+actions, and the trials that ended in an error or a physics failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from evaluation.harness import TRIALS, load_rows
+
+STAGES = ("segmentation", "clustering", "pick_place")
+
+
+def spec_key(row: dict) -> tuple:
+    s = row["spec"]
+    return s["category"], s["index"], s["variant"], s["method"], s["seed"]
+
+
+def read_trials(folder: Path) -> dict[tuple, dict]:
+    path = Path(folder) / TRIALS
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: expected the trials.jsonl of an unfolding run, found none")
+    rows = {}
+    for row in load_rows(path, lambda r: repr(r.get("spec"))).values():
+        if "spec" not in row or "success" not in row:
+            raise ValueError(f"{path}: expected unfolding rows (with 'spec' and 'success'), got keys {sorted(row)[:8]}")
+        rows[spec_key(row)] = row
+    return rows
+
+
+def paired(runs: dict[str, dict[tuple, dict]], max_actions: int = 3) -> tuple[int, dict[tuple, Counter]]:
+    """(shared trials, {(variant, method, run name): counts}) over the specs every run has."""
+    shared = set.intersection(*(set(r) for r in runs.values()))
+    counts: dict[tuple, Counter] = defaultdict(Counter)
+    for key in shared:
+        for name, rows in runs.items():
+            r, c = rows[key], counts[(key[2], key[3], name)]
+            c["trials"] += 1
+            c["errors"] += bool(r.get("error")) or r.get("stop") == "physics failure"
+            for st in STAGES:
+                c[st] += bool(r["success"].get(st))
+            c["unfolded"] += bool(r.get("unfolded")) and r.get("actions", max_actions + 1) <= max_actions
+    return len(shared), dict(counts)
+
+
+def table(n: int, counts: dict[tuple, Counter]) -> str:
+    lines = [f"{n} shared trials", "",
+             "| variant | method | run | trials | segmentation | clustering | pick & place | unfolded within 3 actions | errors |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (variant, method, name), c in sorted(counts.items()):
+        cells = [variant, method, name, c["trials"], *(c[s] for s in STAGES), c["unfolded"], c["errors"]]
+        lines.append("| " + " | ".join(str(x) for x in cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m evaluation.diagnostics.unfold_paired", description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="report folders holding trials.jsonl (two or more)")
+    args = ap.parse_args(argv)
+    if len(args.runs) < 2:
+        print(f"expected two or more report folders, got {len(args.runs)}", file=sys.stderr)
+        return 2
+    try:
+        runs = {p.name: read_trials(p) for p in args.runs}
+    except (FileNotFoundError, ValueError) as e:
+        print(e, file=sys.stderr)
+        return 2
+    print(table(*paired(runs)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

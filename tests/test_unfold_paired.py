@@ -1,0 +1,40 @@
+"""The paired comparison of two unfolding runs reads only the specs both have."""
+
+from __future__ import annotations
+
+import json
+
+from evaluation.diagnostics.unfold_paired import main, paired, read_trials
+
+
+def _row(cat, idx, variant, method, pick, unfolded, actions=1, error=""):
+    return {"spec": {"category": cat, "index": idx, "variant": variant, "method": method, "seed": 0, "folds": 1},
+            "success": {"segmentation": True, "clustering": True, "pick_place": pick}, "unfolded": unfolded,
+            "actions": actions, "stop": "plan: unfolded", "error": error}  # fmt: skip
+
+
+def _write(folder, rows, cut=False):
+    folder.mkdir()
+    text = "".join(json.dumps(r) + "\n" for r in rows) + ('{"spec": {"categ' if cut else "")
+    (folder / "trials.jsonl").write_text(text)
+    return folder
+
+
+def test_only_shared_specs_count_and_each_run_keeps_its_outcome(tmp_path, capsys):
+    a = _write(tmp_path / "fine", [_row("skirt", 0, "3d", "thesis", True, True), _row("pants", 1, "3d", "thesis", True, False, 4),
+                                   _row("polo", 0, "3d", "thesis", True, True)], cut=True)  # fmt: skip
+    b = _write(tmp_path / "coarse", [_row("skirt", 0, "3d", "thesis", False, False),
+                                     _row("pants", 1, "3d", "thesis", False, True, 2, "boom")])
+    n, counts = paired({"fine": read_trials(a), "coarse": read_trials(b)})
+    assert n == 2  # polo is only in one run; the killed last line is skipped
+    fine, coarse = counts[("3d", "thesis", "fine")], counts[("3d", "thesis", "coarse")]
+    assert (fine["trials"], fine["pick_place"], fine["unfolded"], fine["errors"]) == (2, 2, 1, 0)  # 4 actions is not within 3
+    assert (coarse["trials"], coarse["pick_place"], coarse["unfolded"], coarse["errors"]) == (2, 0, 1, 1)
+    assert main([str(a), str(b)]) == 0 and "| 3d | thesis | fine | 2 | 2 | 2 | 2 | 1 | 0 |" in capsys.readouterr().out
+
+
+def test_bad_folders_say_what_was_expected(tmp_path, capsys):
+    assert main([str(tmp_path)]) == 2 and "two or more" in capsys.readouterr().err
+    assert main([str(tmp_path), str(tmp_path)]) == 2 and "expected the trials.jsonl" in capsys.readouterr().err
+    _write(tmp_path / "iron", [{"trial": 1}])
+    assert main([str(tmp_path / "iron"), str(tmp_path / "iron")]) == 2 and "expected unfolding rows" in capsys.readouterr().err
