@@ -28,25 +28,29 @@ def write_examples(data: str | Path, out: str | Path, n: int = 2) -> Path:
         raise ValueError(f"out must end with .npz, got {out}")
     test = load_split(data)["test"]
     with open_checked(data, kind="hanging") as f:
-        fell = f["fell"][:][test].astype(np.uint8)  # whole column: h5py wants increasing indices, a split's are not
-        by_class = [test[fell == 0].tolist(), test[fell == 1].tolist()]
+        fell = f["fell"][:].astype(np.uint8)  # the whole column: h5py wants increasing indices, a split's are not
+        by_class = [test[fell[test] == 0].tolist(), test[fell[test] == 1].tolist()]
         rows = []
         for k in range(n):
             pool = by_class[k % 2] if by_class[k % 2] else by_class[1 - k % 2]
             if pool:
                 rows.append(pool.pop(0))
-        rows = sorted(rows, key=lambda r: (int(f["fell"][r]), r))
+        rows = sorted(rows, key=lambda r: (int(fell[r]), r))
 
         def take(name: str, dtype) -> np.ndarray:
             return np.stack([f[name][r] for r in rows]).astype(dtype)
 
-        arrays = {"depth": take("depth", np.float32), "fell": take("fell", np.uint8),
+        arrays = {"depth": take("depth", np.float32), "fell": fell[rows],
                   "com_trajectory": take("com_trajectory", np.float32), "row": np.asarray(rows, np.int64),
                   "source": np.asarray(fingerprint(f))}  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(out)
+    try:
+        np.savez_compressed(tmp, **arrays)
+        tmp.replace(out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return out
 
 
