@@ -38,11 +38,16 @@ def test_only_shared_specs_count_and_each_run_keeps_its_outcome(tmp_path, capsys
     assert coarse["place off"] == 2 and fine["place off"] == 0
     out = main([str(a), str(b)]) == 0 and capsys.readouterr().out
     assert "| 3d | thesis | fine | 2 | 2 | 2 | 2 | 1 | 0 | 20 |" in out and "| 3d | thesis | coarse | 2 | 0 | 0 | 0 | 2 |" in out
+    out = main([str(a), str(b), "--indices", "1-3"]) == 0 and capsys.readouterr().out
+    assert out.startswith("1 shared trials") and "| 3d | thesis | fine | 1 | 1 | 1 | 1 | 0 | 0 | 30 |" in out
 
 
 def test_bad_folders_say_what_was_expected(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2 and "two or more" in capsys.readouterr().err
     assert main([str(tmp_path), str(tmp_path)]) == 2 and "expected the trials.jsonl" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), str(tmp_path), "--indices", "4-1"])
+    assert "expected 0 <= A <= B" in capsys.readouterr().err
     _write(tmp_path / "iron", [{"trial": 1}])
     assert main([str(tmp_path / "iron"), str(tmp_path / "iron")]) == 2 and "expected unfolding rows" in capsys.readouterr().err
 

@@ -2,7 +2,11 @@
 and seed), from their ``trials.jsonl`` alone: no simulation, and a run still in progress (rows
 only, no ``run.json``) can be read.
 
-    python -m evaluation.diagnostics.unfold_paired reports/unfold_crease reports/unfold
+    python -m evaluation.diagnostics.unfold_paired reports/unfold_crease reports/unfold [--indices 0-4]
+
+``--indices A-B`` keeps the trials of indices A to B only (0-4: table 7.3's trials, as
+`evaluation.unfold.trials.plan_specs` numbers them), so a comparison stays the same while a run
+adds rows.
 
 Prints a Markdown table, one row per variant, method and run: the shared trials, the thesis's
 three stages' successes (segmentation, clustering, pick & place; `evaluation.unfold.metrics`
@@ -106,15 +110,31 @@ def table(n: int, counts: dict[tuple, Counter]) -> str:
     return "\n".join(lines)
 
 
+def index_range(text: str) -> range:
+    """``"A-B"`` (or ``"A"``), trial indices, -> ``range(A, B + 1)``."""
+    lo, _, hi = text.partition("-")
+    try:
+        a, b = int(lo), int(hi or lo)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected trial indices A-B (e.g. 0-4), got {text!r}") from None
+    if a < 0 or b < a:
+        raise argparse.ArgumentTypeError(f"expected 0 <= A <= B in A-B, got {text!r}")
+    return range(a, b + 1)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m evaluation.diagnostics.unfold_paired", description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="report folders holding trials.jsonl (two or more)")
+    ap.add_argument("--indices", type=index_range, default=None, help="only trial indices A-B (0-4: table 7.3's trials)")
     args = ap.parse_args(argv)
     if len(args.runs) < 2:
         print(f"expected two or more report folders, got {len(args.runs)}", file=sys.stderr)
         return 2
     try:
-        text = table(*paired({p.name: read_trials(p) for p in args.runs}))
+        runs = {p.name: read_trials(p) for p in args.runs}
+        if args.indices is not None:
+            runs = {name: {k: r for k, r in rows.items() if k[1] in args.indices} for name, rows in runs.items()}
+        text = table(*paired(runs))
     except (FileNotFoundError, ValueError) as e:
         print(e, file=sys.stderr)
         return 2
