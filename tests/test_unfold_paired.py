@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from evaluation.diagnostics.unfold_paired import failure_cause, main, paired, read_trials
+from evaluation.diagnostics.unfold_paired import failure_cause, main, paired, read_trials, spec_key
 
 
 def _row(cat, idx, variant, method, pick, unfolded, actions=1, error="", edge=True, on_flap=True, place=0.01, seconds=10.0):
@@ -36,8 +36,15 @@ def test_only_shared_specs_count_and_each_run_keeps_its_outcome(tmp_path, capsys
     assert (fine["trials"], fine["pick_place"], fine["unfolded"], fine["errors"]) == (2, 2, 1, 0)  # 4 actions is not within 3
     assert (coarse["trials"], coarse["pick_place"], coarse["unfolded"], coarse["errors"]) == (2, 0, 1, 1)
     assert coarse["place off"] == 2 and fine["place off"] == 0
+    # the thesis's own rule on the line in every row here; polo's success is not shared
+    assert (fine["edge on the line"], fine["pick & place, edge on"], fine["pick & place, edge off"]) == (2, 2, 0)
+    off = _row("skirt", 0, "3d", "ours", True, False, edge=False)
+    off["fold_edge_on_line"]["watershed+bumpiness"] = True  # another rule's verdict is not read
+    c = paired({"x": {spec_key(off): off}})[1][("3d", "ours", "x")]
+    assert (c["edge on the line"], c["pick & place, edge on"], c["pick & place, edge off"]) == (0, 0, 1)
     out = main([str(a), str(b)]) == 0 and capsys.readouterr().out
-    assert "| 3d | thesis | fine | 2 | 2 | 2 | 2 | 1 | 0 | 20 |" in out and "| 3d | thesis | coarse | 2 | 0 | 0 | 0 | 2 |" in out
+    assert "| 3d | thesis | fine | 2 | 2 | 2 | 2 | 1 | 0 | 20 | 0.01 |" in out and "| 3d | thesis | coarse | 2 | 0 | 0 | 0 | 2 |" in out
+    assert "| 3d | thesis | fine | 2 | 2 | 2 | 0 |" in out  # the third table: edge on the line, successes with it
     out = main([str(a), str(b), "--indices", "1-3"]) == 0 and capsys.readouterr().out
     assert out.startswith("1 shared trials") and "| 3d | thesis | fine | 1 | 1 | 1 | 1 | 0 | 0 | 30 |" in out
 

@@ -11,11 +11,14 @@ adds rows.
 Prints a Markdown table, one row per variant, method and run: the shared trials, the thesis's
 three stages' successes (segmentation, clustering, pick & place; `evaluation.unfold.metrics`
 defines them), how many were unfolded (true coverage >= 95% when the trial ended) within three
-actions, the trials that ended in an error or a physics failure, and the median of the rows'
-wall seconds (``seconds.total``: set-up, sensing, planning and actions). A second table says where
-each failed pick & place failed, first stage first, on the trials whose first plan had an action:
-the method's own fold edge off the scripted line (25 degrees, 5 cm), the gripper at the pick
-closing mostly on cloth other than the flap, or the place more than 5 cm from the pick's mirror.
+actions, the trials that ended in an error or a physics failure, and the median and the sum of
+the rows' wall seconds (``seconds.total``: set-up, sensing, planning and actions; the sum in
+hours). A second table says where each failed pick & place failed, first stage first, on the
+trials whose first plan had an action: the method's own fold edge off the scripted line (25
+degrees, 5 cm), the gripper at the pick closing mostly on cloth other than the flap, or the
+place more than 5 cm from the pick's mirror. A third counts the first observations on which the
+method's own fold edge lay on the scripted line, and the pick & place successes with and
+without it.
 """
 
 from __future__ import annotations
@@ -66,22 +69,32 @@ def paired(runs: dict[str, dict[tuple, dict]], max_actions: int = 3) -> tuple[in
             seconds[(key[2], key[3], name)].append(float(r.get("seconds", {}).get("total", float("nan"))))
             for st in STAGES:
                 c[st] += bool(r["success"].get(st))
+            on = bool(r.get("fold_edge_on_line", {}).get(own_rule(r)))
+            c["edge on the line"] += on
+            c["pick & place, edge on"] += on and bool(r["success"].get("pick_place"))
+            c["pick & place, edge off"] += not on and bool(r["success"].get("pick_place"))
             c["unfolded"] += bool(r.get("unfolded")) and r.get("actions", max_actions + 1) <= max_actions
             if not r["success"].get("pick_place"):
                 c[failure_cause(r)] += 1
     for k, v in seconds.items():
         counts[k]["median_s"] = float(np.median(v))
+        counts[k]["total_h"] = float(np.sum(v)) / 3600
     return len(shared), dict(counts)
+
+
+def own_rule(row: dict) -> str:
+    """The row's method's clustering and fold-edge rule, as ``fold_edge_on_line`` keys them."""
+    opts = METHODS[row["spec"]["method"]]
+    return f"{opts['clustering']}+{opts['rule']}"
 
 
 def failure_cause(row: dict) -> str:
     """The first of `CAUSES` that a row whose pick & place failed shows: its method's own fold
     edge (`pipelines.unfold.METHODS`) judged against the scripted line, then the grasp, then the
     place (the tolerance `evaluation.unfold.config.PLACE_TOLERANCE`)."""
-    opts = METHODS[row["spec"]["method"]]
     if row.get("place_error_m") is None:
         return CAUSES[0]
-    rule = f"{opts['clustering']}+{opts['rule']}"
+    rule = own_rule(row)
     got = row.get("fold_edge_on_line", {})
     if rule not in got:
         raise ValueError(f"{spec_key(row)}: expected the fold edge of rule {rule!r} in 'fold_edge_on_line', got {sorted(got)}")
@@ -97,15 +110,22 @@ def failure_cause(row: dict) -> str:
 def table(n: int, counts: dict[tuple, Counter]) -> str:
     lines = [f"{n} shared trials", "",
              "| variant | method | run | trials | segmentation | clustering | pick & place | unfolded within 3 actions | errors"
-             " | median wall s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             " | median wall s | total wall h |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for (variant, method, name), c in sorted(counts.items()):
-        cells = [variant, method, name, c["trials"], *(c[s] for s in STAGES), c["unfolded"], c["errors"], f"{c['median_s']:.0f}"]
+        cells = [variant, method, name, c["trials"], *(c[s] for s in STAGES), c["unfolded"], c["errors"], f"{c['median_s']:.0f}",
+                 f"{c['total_h']:.2f}"]  # fmt: skip
         lines.append("| " + " | ".join(str(x) for x in cells) + " |")
     lines += ["", "Failed pick & place, by the first part that failed:", "",
               "| variant | method | run | failed | " + " | ".join(CAUSES) + " |", "|---|---|---|---|" + "---|" * len(CAUSES)]  # fmt: skip
     for (variant, method, name), c in sorted(counts.items()):
         cells = [variant, method, name, c["trials"] - c["pick_place"], *(c[k] for k in CAUSES)]
+        lines.append("| " + " | ".join(str(x) for x in cells) + " |")
+    edge = ("edge on the line", "pick & place, edge on", "pick & place, edge off")
+    lines += ["", "The method's own fold edge on the scripted line at the first observation:", "",
+              "| variant | method | run | trials | " + " | ".join(edge) + " |", "|---|---|---|---|" + "---|" * len(edge)]  # fmt: skip
+    for (variant, method, name), c in sorted(counts.items()):
+        cells = [variant, method, name, c["trials"], *(c[k] for k in edge)]
         lines.append("| " + " | ".join(str(x) for x in cells) + " |")
     return "\n".join(lines)
 
