@@ -10,6 +10,12 @@ fingerprint, the git revision). Both exports take the *preprocessed* input (B, 1
 FoldNet (recognised by its dense head): ``DIR/model.onnx`` (dynamic batch; input (B, 3, S, S)
 preprocessed RGB, output ``midline`` (B, 241, 3) metres, strip frame) and ``DIR/model.json``
 (the same card, with the initialisation the network was trained from).
+
+``DIR`` is replaced as a whole (written beside it, then renamed into place), so it must be a
+new folder, an empty one, or a previous export of the same model (only the files an export
+writes, `EXPORT_FILES`, with a model card of that model); anything else, the checkpoint's own
+folder or one above it, and the current folder are refused before anything is written
+(`check_out`): an export never removes what it did not write.
 """
 
 from __future__ import annotations
@@ -35,23 +41,88 @@ from pipelines.hang import HangPredictor
 log = logging.getLogger("export")
 
 
+#: the files an export writes (``model.ts``: TorchScript, written by earlier versions): a folder
+#: holding only these and a model card of the same model is a previous export, which an export
+#: may replace
+EXPORT_FILES = frozenset({"model.json", "model.onnx", "model.pt2", "model.ts"})
+
+
+def _contents(folder: Path, limit: int = 8) -> str:
+    names = sorted(p.name + ("/" if p.is_dir() else "") for p in folder.iterdir())
+    return ", ".join(names[:limit]) + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+def check_out(out: Path, model: str, ckpt: Path) -> None:
+    """Refuse an ``out`` an export must not replace (nothing is touched): ValueError when it is
+    the checkpoint's folder or one above it (or the current folder or one above it), or a
+    link; FileExistsError when it is a file, or a non-empty folder that is not a previous
+    export of ``model`` ("HangNet", "FoldNet"): only `EXPORT_FILES`, with a ``model.json``
+    whose ``model`` is ``model``. A new folder, an empty one or such an export is fine."""
+    where = out.resolve()
+    if where == ckpt.resolve().parent or where in ckpt.resolve().parents:
+        raise ValueError(f"out={out} ({where}) holds the checkpoint {ckpt}: an export replaces its folder, which would "
+                         f"delete the checkpoint; choose a new folder for the export")  # fmt: skip
+    if where == Path.cwd().resolve() or where in Path.cwd().resolve().parents:
+        raise ValueError(f"out={out} ({where}) is the current folder or one above it: an export replaces its folder; "
+                         f"choose a new folder for the export, e.g. out=export")  # fmt: skip
+    if out.is_symlink():
+        raise ValueError(f"out={out} is a link (to {os.readlink(out)}): give the folder itself or a new one")
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise FileExistsError(f"out={out} is a file, not a folder: choose a new folder for the export")
+    entries = list(out.iterdir())
+    if not entries:
+        return
+    refuse = f"out={out} is not a previous {model} export, so an export will not replace it (it holds: {_contents(out)})"
+    odd = [p.name for p in entries if p.name not in EXPORT_FILES or p.is_symlink() or not p.is_file()]
+    if odd:
+        raise FileExistsError(f"{refuse}: {', '.join(sorted(odd)[:8])} not written by an export; choose a new folder")
+    try:
+        card = json.loads((out / "model.json").read_text())
+    except FileNotFoundError:
+        raise FileExistsError(f"{refuse}: no model.json (the model card every export writes); choose a new folder") from None
+    except (ValueError, UnicodeDecodeError) as e:
+        raise FileExistsError(f"{refuse}: its model.json is not a model card ({e}); choose a new folder") from None
+    found = card.get("model") if isinstance(card, dict) else None
+    if found != model:
+        raise FileExistsError(f"{refuse}: its model.json is a {found!r} model card, this is a {model} export; choose a new folder")
+
+
 @contextmanager
-def _staging(out: Path):
+def _staging(out: Path, model: str, ckpt: Path):
     """A temp dir beside ``out`` that replaces ``out`` when the block succeeds and is removed
-    when it fails: nothing half-written is left behind."""
+    when it fails: nothing half-written is left behind. ``out`` is checked first and again
+    before the swap (`check_out`): only a new or empty folder or a previous export of
+    ``model`` is replaced; a previous export is moved aside, the new one renamed into its
+    place, then the old one removed."""
+    check_out(out, model, ckpt)
+    out = out.resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
+    old = None
     try:
         yield tmp
         umask = os.umask(0)
         os.umask(umask)
         tmp.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; the export is an ordinary folder
+        check_out(out, model, ckpt)
         if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
+            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old."))
+            os.replace(out, old / out.name)
+        try:
+            os.replace(tmp, out)
+        except BaseException:
+            if old is not None:
+                os.replace(old / out.name, out)  # put the previous export back
+            raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and not any(old.iterdir()):
+            old.rmdir()
         raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _card_tail(ckpt: Path, meta: dict) -> dict:
@@ -66,7 +137,7 @@ def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17) -> Path:
 
     est = StripStateEstimator.from_checkpoint(ckpt)
     net, s = est.net.eval(), est.net.input_size
-    with _staging(out) as tmp:
+    with _staging(out, "FoldNet", ckpt) as tmp:
         torch.onnx.export(
             net, (torch.zeros(2, 3, s, s),), str(tmp / "model.onnx"), input_names=["input"], output_names=["midline"],
             dynamic_axes={"input": {0: "batch"}, "midline": {0: "batch"}}, opset_version=opset, dynamo=False,
@@ -103,10 +174,12 @@ def export(ckpt: str | Path, out: str | Path, opset: int = 17, formats: tuple[st
         raise ValueError(f"formats must be a non-empty list of distinct names from {list(FORMATS)}, got {list(formats)}")
     meta, state, hp = read_checkpoint(ckpt, "HangNet or FoldNet")
     if "head.3.weight" in state:  # FoldNet's dense head; HangNet has none
+        check_out(out, "FoldNet", ckpt)
         return export_foldnet(ckpt, out, meta, opset)
+    check_out(out, "HangNet", ckpt)
     predictor = HangPredictor.from_checkpoint(ckpt)
     net = predictor.net.eval()
-    with _staging(out) as tmp:
+    with _staging(out, "HangNet", ckpt) as tmp:
         example = torch.zeros(2, *INPUT_SHAPE)
         out_name = OUTPUTS[net.head]["name"]
         if "onnx" in formats:

@@ -10,9 +10,16 @@
 Outputs in ``runs/<run_name>/``: checkpoints/{best.ckpt,last.ckpt}, tensorboard/,
 metrics.json (the test metrics of the best checkpoint), .hydra/ (the composed config).
 Checkpoints are read with ``weights_only=True`` (resuming and testing too: a file cannot run
-code). On SIGTERM (a scheduler's stop) the run exits with status 143 and no metrics.json, its
-last.ckpt (the last finished epoch's) kept for ``ckpt_path=last``; a run that fails before
-writing anything leaves no output folder behind.
+code) and carry the content hash of their weights (`pipelines.checkpoint.HASH_KEY`).
+``ckpt_path`` is checked before the trainer starts (`check_resume`): the file must exist,
+load with ``weights_only=True``, be a Lightning checkpoint, match its hash (one without a hash
+resumes with a warning) and hold the model this run trains (the same network and head, the
+same tensor names and shapes); otherwise a ValueError says what the file is. On SIGTERM (a
+scheduler's stop) the run exits with status 143 and no metrics.json, its last.ckpt (the last
+finished epoch's) kept for ``ckpt_path=last``. A run that fails before it produced a result (a
+checkpoint, metrics.json; the Lightning runs' TensorBoard log and Hydra's .hydra/ do not count)
+leaves no output folder behind; a folder that held anything else before the run (an earlier
+run's results) is never removed.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from pathlib import Path
 
 import hydra
 import lightning as L
+import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
@@ -53,6 +61,43 @@ def resolve_ckpt(ckpt_path: str | None, output_dir: Path) -> str | None:
     return ckpt_path
 
 
+def check_resume(ckpt: str | Path, model: L.LightningModule) -> None:
+    """Before fitting: ``ckpt`` must load with ``weights_only=True``, be a Lightning checkpoint
+    (``pytorch-lightning_version``, a ``state_dict``) whose content hash matches (none: a
+    warning), of the model kind of ``model`` (`pipelines.checkpoint.kind`: FoldNet, HangNet and
+    its head) and with its tensor names and shapes; ValueError saying what the file is."""
+    from collections.abc import Mapping
+
+    from pipelines.checkpoint import kind, verify
+
+    path = Path(ckpt)
+    try:
+        c = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise ValueError(f"ckpt_path={path}: not a readable checkpoint (loaded with weights_only=True): {e}") from None
+    if not isinstance(c, dict) or not isinstance(c.get("state_dict"), Mapping):
+        raise ValueError(f"ckpt_path={path} is not a Lightning checkpoint of this project (no state_dict); "
+                         f"resume from a train.py run's checkpoints/last.ckpt")  # fmt: skip
+    theirs, run = c["state_dict"], kind(model.state_dict(), dict(model.hparams))
+    found = kind(theirs, c.get("hyper_parameters") or c.get("hparams") or {})
+    if "pytorch-lightning_version" not in c:
+        raise ValueError(f"ckpt_path={path} is not a Lightning checkpoint of this project (a plain {found} weights file: no "
+                         f"pytorch-lightning_version, no training state to resume); this run trains {run}: resume from a "
+                         f"train.py run's checkpoints/last.ckpt")  # fmt: skip
+    verify(c, path)
+    if found != run:
+        raise ValueError(f"ckpt_path={path} is a {found} checkpoint, this run trains {run}")
+    mine = model.state_dict()
+    missing, extra = sorted(set(mine) - set(theirs)), sorted(set(theirs) - set(mine))
+    shapes = [f"{k} {tuple(theirs[k].shape)} (this run: {tuple(mine[k].shape)})" for k in sorted(mine.keys() & theirs.keys())
+              if torch.is_tensor(theirs[k]) and tuple(theirs[k].shape) != tuple(mine[k].shape)]  # fmt: skip
+    if missing or extra or shapes:
+        parts = [f"{name}: {', '.join(v[:4])}{' ...' if len(v) > 4 else ''}" for name, v in
+                 (("missing", missing), ("not in this run's model", extra), ("other shapes", shapes)) if v]  # fmt: skip
+        raise ValueError(f"ckpt_path={path}: a {found} checkpoint that does not fit this run's {run} "
+                         f"(another configuration, e.g. input_size or batch_norm?); {'; '.join(parts)}")  # fmt: skip
+
+
 def train(cfg: DictConfig) -> dict:
     if OmegaConf.select(cfg, "trainer._target_") == POLICY_SEARCH:
         from evaluation.harness import revision
@@ -63,11 +108,12 @@ def train(cfg: DictConfig) -> dict:
     L.seed_everything(cfg.seed, workers=True)
     datamodule = instantiate(cfg.data)
     model = instantiate(cfg.model, _convert_="all")  # plain lists in hparams: checkpoints load weights_only
-    callbacks = [instantiate(c) for c in cfg.callbacks.values()]
-    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=instantiate(cfg.logger))
     ckpt = resolve_ckpt(cfg.ckpt_path, out)
     if ckpt:
+        check_resume(ckpt, model)  # before the trainer starts its logger
         log.info("resuming from %s", ckpt)
+    callbacks = [instantiate(c) for c in cfg.callbacks.values()]
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=instantiate(cfg.logger))
     from lightning.pytorch.utilities.exceptions import SIGTERMException
 
     try:
@@ -92,10 +138,14 @@ def train(cfg: DictConfig) -> dict:
 def main(cfg: DictConfig) -> None:
     from evaluation.harness import discard_unused
 
+    out = Path(cfg.output_dir)
+    # Hydra has made out/.hydra by now; anything else there is an earlier run's, and then the
+    # TensorBoard log counts as a result like the rest (discard_unused keeps any non-empty file)
+    fresh = not out.is_dir() or all(p.name == ".hydra" for p in out.iterdir())
     try:
         train(cfg)
     except BaseException:
-        discard_unused(Path(cfg.output_dir))
+        discard_unused(out, keep=(".hydra", "tensorboard") if fresh else (".hydra",))
         raise
 
 

@@ -28,7 +28,9 @@ hydra:
         out=DIR                    the folder itself (default reports/<name>)
         seed=S                     the trials' seed (default 0)
         label=TEXT                 the banner on the report
-        resume=same|any            same: keep only rows of this config and code revision; any: keep every row
+        resume=same|any|rerun      rows of another code revision: same refuses them; any joins them after a spot
+                                   rerun (spot_rerun=N rows per revision) gives the same rows; rerun runs them again.
+                                   Rows of another row config (world, controller, policy, limits) are always refused.
 
       The task's own keys with their defaults: python evaluate.py task=TASK --cfg job
       (typed by evaluation/<task>/config.py). A killed run resumes on rerun.

@@ -67,14 +67,31 @@ REQUIRED_STRIP_ATTRS = ("schema_version", "frames_per_trajectory", "fps", "path_
 STRIP_DATASETS = ("rgb", "mask", "midline", "path_type", "trajectory", "frame", "camera_pose", "camera_intrinsics", "seed")
 
 
+#: Rows per chunk of the small (uncompressed) fields; the images are one row per chunk.
+SMALL_CHUNK_ROWS = 4096
+
+
 def create_datasets(f: h5py.File, fields: list[Field], n: int) -> None:
-    """Create every field's dataset with N = ``n`` rows, chunked per example where large."""
+    """Create every field's dataset with N = ``n`` rows, chunked per example where large, and
+    every chunk carrying HDF5's Fletcher-32 checksum, so that a flipped byte anywhere in a
+    field is a read error (`checksums_on`), never a silently wrong value."""
     for fd in fields:
         shape = (n, *fd.shape)
-        kw: dict = {"track_times": False}
+        kw: dict = {"track_times": False, "fletcher32": True}
         if fd.compress:
             kw.update(chunks=(1, *fd.shape), compression="gzip", compression_opts=4, shuffle=True)
+        else:
+            kw.update(chunks=(max(1, min(n, SMALL_CHUNK_ROWS)), *fd.shape))
         f.create_dataset(fd.name, shape=shape, dtype=fd.dtype, **kw)
+
+
+def checksums_on(f: h5py.File) -> list[str]:
+    """The per-example datasets of ``f`` written without a per-chunk checksum (files made
+    before checksums were written: their fields are still read, but a flipped byte in them
+    is caught only where a value check sees it)."""
+    out: list[str] = []
+    f.visititems(lambda name, obj: out.append(name) if isinstance(obj, h5py.Dataset) and not obj.fletcher32 else None)
+    return sorted(out)
 
 
 def write_attrs(f: h5py.File, attrs: dict) -> None:
@@ -175,24 +192,100 @@ def validate_hanging(f: h5py.File, path: str | Path = "<file>", chunk: int = 256
             problems.append(f"depth rows [{start}, {stop}) contain NaN or inf")
         elif far is not None and (depth.min() < near * 0.999 or depth.max() > far * 1.001):
             problems.append(f"depth rows [{start}, {stop}) outside [near, far] = [{near}, {far}]")
-    com = f["com_trajectory"][:]
+    config = yaml.safe_load(str(f.attrs["config"])) or {}
+    try:
+        com, fell = f["com_trajectory"][:], f["fell"][:]
+        gp, gv = f["grasp_position"][:], f["grasp_vertex"][:]
+        problems += check_params(f, "hanging", config)
+    except OSError as e:
+        return [f"{path}: {p}" for p in [*problems, f"a field cannot be read ({e}): a corrupt chunk (its checksum fails)"]]
+    checks = (config.get("dataset") or {}).get("checks") or {}
     if not np.all(np.isfinite(com)):
         problems.append("com_trajectory contains NaN or inf")
-    fell = f["fell"][:]
+    elif checks:
+        # the scene's bounds: the physics checks redraw any example whose cloth leaves them
+        reach, floor = float(checks.get("max_coordinate", np.inf)), -float(checks.get("floor_tolerance", np.inf))
+        bad = np.flatnonzero((np.abs(com) > reach).any(axis=(1, 2)) | (com[..., 2] < floor).any(axis=1))
+        if len(bad):
+            i = int(bad[0])
+            far_point = com[i][np.abs(com[i]).max(axis=1).argmax()]
+            problems.append(f"com_trajectory leaves the scene (|x|, |y|, |z| <= {reach} m, z >= {floor} m) in {len(bad)} examples "
+                            f"(row {i}: {np.round(far_point, 3).tolist()} m): a corrupt field")  # fmt: skip
     if not set(np.unique(fell)) <= {0, 1}:
         problems.append("fell holds values other than 0 and 1")
     expected = (com[:, -1, 2] < t_floor).astype(np.uint8)
     bad = np.flatnonzero(expected != fell)
     if len(bad):
         problems.append(f"fell disagrees with com_trajectory[:, -1, 2] < t_floor at rows {bad[:10].tolist()}")
-    gp = f["grasp_position"][:]
-    known = f["grasp_vertex"][:] >= 0  # -1: unknown (imported public data), position NaN
+    known = gv >= 0  # -1: unknown (imported public data), position NaN
     if not np.all(np.isfinite(gp[known])):
         problems.append("grasp_position contains NaN where grasp_vertex is known")
-    for name, ds in f.get("params", {}).items():
-        if not np.all(np.isfinite(ds[:])):
-            problems.append(f"params/{name} contains NaN")
     return [f"{path}: {p}" for p in problems]
+
+
+#: Where each stored parameter's distribution (a bounded normal: mean, std, low, high) sits
+#: in the file's ``config`` (under ``dataset``); a hanging name ``<group>_<key>`` not listed is
+#: ``dataset.<group>.<key>``. Parameters derived from a draw (``place_x`` = ratio x length) or
+#: discrete ones are checked for finiteness only.
+PARAM_DISTS = {
+    "strip": {
+        **{f"strip_{k}": f"cloth.{k}" for k in ("length", "width", "mass", "stiffness", "bending", "damping", "friction")},
+        "table_friction": "table.friction",
+        "place_y": "fold.place_y",
+        **{f"path_{k}": f"fold.{k}" for k in ("height", "apex", "alpha", "beta", "height_ratio")},
+        **{f"camera_{k}": f"camera.{k}" for k in ("distance", "elevation_deg", "azimuth_deg", "fov_deg")},
+        **{f"light{i}_{k}": f"lights.{k}" for i in range(3) for k in ("distance", "elevation_deg", "azimuth_deg", "intensity")},
+        **{f"camera_target_{a}": "camera.target_jitter" for a in "xyz"},
+        "ambient": "lights.ambient",
+        **{f"{o}_{c}{i}": f"{o}_texture.channel" for o in ("strip", "table") for c in "rgb" for i in (1, 2)},
+    },
+}
+BINARY_PARAMS = ("sensor_enabled", "strip_checker", "table_checker", "table_hidden")
+
+
+def param_bounds(config: dict, kind: str, name: str) -> tuple[float | None, float | None] | None:
+    """(low, high) of parameter ``name``'s distribution in a file's ``config`` (the parsed
+    YAML), or None where the config names none."""
+    path = PARAM_DISTS.get(kind, {}).get(name)
+    if path is None and kind == "hanging" and "_" in name:
+        path = name.replace("_", ".", 1)
+    node = config.get("dataset") or {}
+    for part in path.split(".") if path else ("",):
+        node = node.get(part) if isinstance(node, dict) else None
+    if not isinstance(node, dict) or not {"low", "high"} <= set(node):
+        return None
+    return node["low"], node["high"]
+
+
+def check_params(f: h5py.File, kind: str, config: dict) -> list[str]:
+    """Each ``params/`` value finite and inside its distribution's bounds in ``config`` (the
+    file's parsed YAML; a float32 rounding of slack, the draws being float64), the binary ones
+    0 or 1. OSError where a field's checksum fails."""
+    problems = []
+    for name, ds in f.get("params", {}).items():
+        v = ds[:]
+        if not np.all(np.isfinite(v)):
+            problems.append(f"params/{name} contains NaN or inf")
+            continue
+        if name in BINARY_PARAMS:
+            if not np.all((v == 0) | (v == 1)):
+                problems.append(f"params/{name} holds values other than 0 and 1")
+            continue
+        bounds = param_bounds(config, kind, name)
+        if bounds is None or not len(v):
+            continue
+        low, high = bounds
+        eps = 1e-6 * max([1.0, *(abs(float(b)) for b in bounds if b is not None)])
+        bad = np.zeros(len(v), bool)
+        if low is not None:
+            bad |= v < float(low) - eps
+        if high is not None:
+            bad |= v > float(high) + eps
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            problems.append(f"params/{name}: {int(bad.sum())} values outside its distribution's bounds [{low}, {high}] "
+                            f"(row {i}: {float(v[i]):.6g}): a corrupt field, or a file whose config does not describe it")  # fmt: skip
+    return problems
 
 
 def validate(f: h5py.File, path: str | Path = "<file>") -> list[str]:
@@ -285,7 +378,12 @@ def validate_strip(f: h5py.File, path: str | Path = "<file>", chunk: int = 251, 
     problems: list[str] = []
     n = f["rgb"].shape[0]
     frames = int(f.attrs["frames_per_trajectory"])
-    traj, frame, pt = f["trajectory"][:], f["frame"][:], f["path_type"][:]
+    try:
+        traj, frame, pt = f["trajectory"][:], f["frame"][:], f["path_type"][:]
+        mid, poses, intr = f["midline"][:], f["camera_pose"][:], f["camera_intrinsics"][:]
+        problems += check_params(f, "strip", yaml.safe_load(str(f.attrs["config"])) or {})
+    except OSError as e:
+        return [f"{path}: a field cannot be read ({e}): a corrupt chunk (its checksum fails)"]
     if n % frames:
         problems.append(f"{n} rows is not a whole number of {frames}-frame trajectories")
     else:
@@ -297,23 +395,20 @@ def validate_strip(f: h5py.File, path: str | Path = "<file>", chunk: int = 251, 
         p = pt.reshape(-1, frames)
         if not np.all(p == p[:, :1]) or pt.max(initial=0) > 3:
             problems.append("path_type must be one value in 0..3 per trajectory")
-    mid, poses, intr = f["midline"][:], f["camera_pose"][:], f["camera_intrinsics"][:]
     for name, a in (("midline", mid), ("camera_pose", poses), ("camera_intrinsics", intr)):
         if not np.all(np.isfinite(a)):
             problems.append(f"{name} contains NaN or inf")
     r = poses[:, :3, :3].astype(np.float64)
     if np.abs(r.transpose(0, 2, 1) @ r - np.eye(3)).max() > 1e-4:
         problems.append("camera_pose rotations are not orthonormal")
-    for name, ds in f.get("params", {}).items():
-        if not np.all(np.isfinite(ds[:])):
-            problems.append(f"params/{name} contains NaN")
     bad_frames = []
     for start in range(0, n, chunk):
         stop = min(n, start + chunk)
         try:
             masks = f["mask"][start:stop]
+            f["rgb"][start:stop]  # read to check its chunks' checksums (and that they decompress)
         except OSError as e:
-            problems.append(f"mask rows [{start}, {stop}) cannot be read ({e}): a corrupt chunk")
+            problems.append(f"mask or rgb rows [{start}, {stop}) cannot be read ({e}): a corrupt chunk")
             continue
         if masks.max(initial=0) > 1:
             problems.append(f"mask rows [{start}, {stop}) hold values other than 0 and 1")

@@ -28,7 +28,9 @@ class EvaluateConfig:
     """Keys every task has. ``name``: the report's folder under ``reports/`` (default: the task);
     ``out``: the folder itself (default ``reports/<name>``); ``label``: the banner on the report
     (default per task); ``resume``: ``same`` resumes only rows of the same row config and code
-    revision (`evaluation.harness`), ``any`` keeps rows of any config or revision."""
+    revision (`evaluation.harness`), ``any`` joins rows of other revisions after ``spot_rerun``
+    rows of each rerun identical, ``rerun`` runs those rows again; rows of another row config
+    are always refused."""
 
     task: str = "hang"
     name: str | None = None
@@ -36,6 +38,7 @@ class EvaluateConfig:
     seed: int = 0
     label: str | None = None
     resume: str = "same"
+    spot_rerun: int = 1
 
 
 def schema(cls: type) -> DictConfig:
@@ -115,5 +118,6 @@ def conform(cfg, cls: type) -> None:
 def check_base(cfg, cls: type) -> None:
     """`conform` to ``cls``, then the keys every task has."""
     conform(cfg, cls)
-    require(cfg.resume in ("same", "any"), "resume", "'same' or 'any'", cfg.resume)
+    require(cfg.resume in ("same", "any", "rerun"), "resume", "'same', 'any' or 'rerun'", cfg.resume)
+    require(cfg.spot_rerun >= 1, "spot_rerun", ">= 1 (rows of each other revision rerun before resume=any joins them)", cfg.spot_rerun)
     require(cfg.seed >= 0, "seed", ">= 0", cfg.seed)

@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from evaluation.harness import RUN, read_json, write_json_atomic
+from evaluation.harness import RUN, TRIALS, provenance, read_json, write_json_atomic
 
 STYLE = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}th,td{border:1px solid #bbb;padding:.25em .55em;text-align:right}
@@ -75,12 +75,49 @@ def summary_section(items: list[dict]) -> tuple[str, str]:
                        f"<tbody>{''.join(f'<tr>{r}</tr>' for r in headline_cells(items))}</tbody></table>")  # fmt: skip
 
 
+def provenance_section(prov: dict) -> tuple[str, str]:
+    """Which code revision made how many of the trial rows, and whether a spot rerun under a
+    later revision gave the same rows (`evaluation.harness.provenance`)."""
+    e = html.escape
+    spots: dict[str, list[dict]] = {}
+    for v in prov.get("spot_reruns", []):
+        spots.setdefault(v["revision"], []).append(v)
+    rows = []
+    for rev, n in prov["revisions"].items():
+        verdicts = "; ".join(
+            f"{'identical' if v['identical'] else 'differs'} under {v['rerun_at']} ({', '.join(v['keys'])}"
+            + (f": {'; '.join(v['differences'][:3])}" if v["differences"] else "") + ")"
+            for v in spots.get(rev, [])
+        )  # fmt: skip
+        rows.append(f"<tr><td class='text'>{e(rev)}</td><td>{n}</td><td class='text'>{e(verdicts or 'not rerun')}</td></tr>")
+    notes = []
+    if prov["attributed"]:
+        notes.append(f"{prov['attributed']} rows predate the rows' own provenance field: their revision is read from the "
+                     "manifest, counting rows in file order.")  # fmt: skip
+    if prov["manifest_rows"] != prov["rows"]:
+        notes.append(f"The manifest counts {prov['manifest_rows']} rows added, the file holds {prov['rows']}: the "
+                     "attribution by file order may be off where the counts part.")  # fmt: skip
+    for a in prov.get("set_aside", []):
+        notes.append(f"A partial last line ({a['bytes']} bytes, a kill during its write) was set aside as {a['file']} ({a['at']}).")
+    if len(prov.get("row_configs", {})) > 1:
+        notes.append(f"The rows come from {len(prov['row_configs'])} row configs: {e(json.dumps(prov['row_configs']))}.")
+    body = ("<p>Every row records the code revision that made it. A spot rerun runs a revision's first row again under a "
+            "later revision (<code>resume=any</code>, or <code>python -m evaluation.diagnostics.rerun REPORT --spot N</code>) "
+            "and compares it with the stored row, wall-clock fields aside.</p>"
+            "<table><thead><tr><th>revision</th><th>rows</th><th>spot rerun</th></tr></thead>"
+            f"<tbody>{''.join(rows)}</tbody></table>" + "".join(f"<p>{e(n)}</p>" for n in notes))  # fmt: skip
+    return ("Rows and code revisions", body)
+
+
 def publish(out: Path, metrics: dict, run: dict, sections: list[tuple[str, str]], tables: list | None = None) -> Path:
     """Write a report: ``tables.md`` (from `evaluation.tables.Table` objects, when given),
     ``metrics.json`` (`write_metrics`) and ``index.html`` titled by the run's task and name, its
     headline numbers (``metrics["summary"]``: a list, or a dict with ``headline``) first."""
     if tables is not None:
         (out / "tables.md").write_text("\n".join(t.markdown() for t in tables))
+    if (out / TRIALS).exists():
+        metrics = {**metrics, "provenance": provenance(out)}
+        sections = [*sections, provenance_section(metrics["provenance"])]
     write_metrics(out, metrics, run)
     cfg = run.get("config", {})
     s = metrics.get("summary")

@@ -77,7 +77,20 @@ INPUT_HW = (180, 240)
 
 def preprocess(depth: torch.Tensor) -> torch.Tensor:
     """Metric z-depth (B, 240, 320) float metres -> network input (B, 1, 180, 240):
-    clipped to [0, 2] m, scaled to [-1, 1] (2 d / 2 - 1), anti-aliased bilinear resize."""
+    clipped to [0, 2] m, scaled to [-1, 1] (2 d / 2 - 1), anti-aliased bilinear resize.
+
+    NaN and +-inf pixels are refused (ValueError): the clip would pass NaN through (a NaN
+    P(fall) is not above the threshold, so it would read as "hangs") and the dataset has
+    none; pixels that see nothing hold the far clip (the dataset's 100.0 m, any value >=
+    `CLIP_M`). `pipelines.hang.HangPredictor` can map a sensor's no-return values first."""
+    if not isinstance(depth, torch.Tensor) or not depth.is_floating_point() or depth.ndim != 3:
+        what = f"{depth.dtype} {tuple(depth.shape)}" if isinstance(depth, torch.Tensor) else type(depth).__name__
+        raise ValueError(f"depth must be a floating point tensor (B, H, W) of metres, got {what}")
+    finite = torch.isfinite(depth)
+    if not bool(finite.all()):
+        n = {"NaN": int(torch.isnan(depth).sum()), "+inf": int((depth == torch.inf).sum()), "-inf": int((depth == -torch.inf).sum())}
+        raise ValueError(f"depth must be finite metres, got {', '.join(f'{v} {k}' for k, v in n.items() if v)} pixels of "
+                         f"{depth.numel()}: pixels that see nothing hold the far clip (>= {CLIP_M:g} m, the dataset's 100.0)")  # fmt: skip
     x = depth.clamp(0.0, CLIP_M) * (2.0 / CLIP_M) - 1.0
     return nn.functional.interpolate(x[:, None], size=INPUT_HW, mode="bilinear", align_corners=False, antialias=True)
 

@@ -1,6 +1,7 @@
 """What the LightningModules share: the three steps through one ``_step(batch, stage)`` and
-Adam over the injected network's parameters at ``hparams.lr``; `EpochLine`, the one-line
-epoch summary printed when the progress bar is off."""
+Adam over the injected network's parameters at ``hparams.lr``; the content hash of every
+checkpoint's ``state_dict`` (`pipelines.checkpoint.HASH_KEY`: written on save, checked on
+load); `EpochLine`, the one-line epoch summary printed when the progress bar is off."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import time
 
 import lightning as L
 import torch
+
+from pipelines.checkpoint import HASH_KEY, stamp, verify
 
 log = logging.getLogger("train")
 
@@ -37,7 +40,16 @@ class EpochLine(L.Callback):
 
 class StepsModule(L.LightningModule):
     """Subclasses set ``self.net`` and ``hparams.lr`` and implement ``_step``, which logs
-    ``<stage>/loss`` and returns the loss."""
+    ``<stage>/loss`` and returns the loss. A subclass's ``on_save_checkpoint`` calls this
+    one's last: it records the hash of the finished ``state_dict``."""
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        stamp(checkpoint)
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        # train.py checks the file before it fits (naming it); this catches any other Lightning load
+        if HASH_KEY in checkpoint:
+            verify(checkpoint, "the checkpoint Lightning loads", type(self).__name__)
 
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
         raise NotImplementedError

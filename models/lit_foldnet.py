@@ -58,6 +58,7 @@ class FoldNetModule(StepsModule):
         dm = getattr(self.trainer, "datamodule", None)
         info = dm.provenance() if dm is not None and hasattr(dm, "provenance") else {}
         checkpoint["laundrylab"] = {**info, "model": "foldnet", "init": self.net.init}
+        super().on_save_checkpoint(checkpoint)  # last: the state_dict's hash
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
         x = preprocess(rgb, self.net.input_size)

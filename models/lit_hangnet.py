@@ -51,6 +51,7 @@ class HangNetModule(StepsModule):
         dm = getattr(self.trainer, "datamodule", None)
         if dm is not None and hasattr(dm, "provenance"):
             checkpoint["laundrylab"] = dm.provenance()
+        super().on_save_checkpoint(checkpoint)  # last: the state_dict's hash
 
     def forward(self, depth: torch.Tensor) -> torch.Tensor:
         return self.net(preprocess(depth))

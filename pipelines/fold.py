@@ -24,7 +24,7 @@ import torch
 
 from models.fold_policy import HIDDEN, STATE_DIMS, FoldPolicy
 from models.foldnet import INPUT_SIZE, FoldNet, preprocess
-from pipelines.checkpoint import read_checkpoint
+from pipelines.checkpoint import read_checkpoint, stamp
 
 IMAGE_SHAPE = (INPUT_SIZE, INPUT_SIZE, 3)
 
@@ -81,9 +81,14 @@ class StripStateEstimator:
 
     @torch.no_grad()
     def predict(self, rgb) -> np.ndarray:
-        """float32 (241, 3) or (B, 241, 3): the midline, metres, strip frame."""
+        """float32 (241, 3) or (B, 241, 3): the midline, metres, strip frame; ValueError when the
+        network's output is not finite."""
         batch, single = _as_batch(rgb)
         out = self.net(preprocess(batch, self.net.input_size).to(self.device)).float().cpu().numpy()
+        bad = ~np.isfinite(out.reshape(len(out), -1)).all(axis=1)
+        if bad.any():
+            raise ValueError(f"the checkpoint's weights give non-finite outputs for this input ({int(bad.sum())} of "
+                             f"{len(out)} images): the network is broken (diverged or corrupt weights), not the image")  # fmt: skip
         return out[0] if single else out
 
 
@@ -113,25 +118,35 @@ class FoldingController:
         return cls(policy.eval(), state)
 
     def save(self, path: str | Path, **info) -> None:
-        """Write the policy as a plain ``{"state_dict", "hyper_parameters", "laundrylab"}`` file."""
+        """Write the policy as a plain ``{"state_dict", "hyper_parameters", "laundrylab"}`` file, with the
+        content hash of its weights (`pipelines.checkpoint.HASH_KEY`, checked by `from_file`)."""
         hp = {"state": self.state, "hidden": self.policy.hidden_units, "input_scale": float(self.policy.input_scale)}
-        torch.save({"state_dict": self.policy.state_dict(), "hyper_parameters": hp, "laundrylab": dict(info)}, Path(path))
+        torch.save(stamp({"state_dict": self.policy.state_dict(), "hyper_parameters": hp, "laundrylab": dict(info)}), Path(path))
 
     @torch.no_grad()
     def act(self, state) -> float:
-        """phi (radians) for one state; ValueError on a wrong type, shape or a non-finite value."""
+        """phi (radians) for one state; ValueError on a wrong type (complex included), shape, a
+        non-finite value (or one beyond float32), or a policy whose output is not finite."""
         if isinstance(state, torch.Tensor):
-            state = state.detach().cpu().numpy()
-        if not isinstance(state, np.ndarray) or not np.issubdtype(state.dtype, np.number):
-            raise ValueError(f"state must be a numeric numpy array or tensor, got {type(state).__name__}")
+            t = state.detach().cpu()
+            state = (t.float() if t.dtype == torch.bfloat16 else t.resolve_conj()).numpy()  # numpy has no bfloat16
+        if not isinstance(state, np.ndarray) or state.dtype.kind not in "fiu":
+            what = f"dtype {state.dtype}" if isinstance(state, np.ndarray) else type(state).__name__
+            raise ValueError(f"state must be a real numeric numpy array or tensor of metres (float or integer, not complex), got {what}")
         n = STATE_DIMS[self.state]
         shapes = [(3,)] if self.state == "petrik" else [(241, 3), (723,)]
         if state.shape not in shapes:
             raise ValueError(f"a {self.state} state must have shape {' or '.join(map(str, shapes))}, got {state.shape}")
-        x = torch.as_tensor(state.reshape(1, n), dtype=torch.float32)
+        with np.errstate(over="ignore"):
+            x = torch.as_tensor(state.reshape(1, n).astype(np.float32))
         if not torch.isfinite(x).all():
-            raise ValueError(f"the {self.state} state holds non-finite values")
-        return min(max(float(self.policy(x)[0]), -math.pi), math.pi)  # float32's pi is above float64's
+            raise ValueError(f"the {self.state} state holds {int((~torch.isfinite(x)).sum())} non-finite values "
+                             "(NaN, inf, or beyond float32's range); expected finite metres")  # fmt: skip
+        phi = float(self.policy(x)[0])
+        if not math.isfinite(phi):
+            raise ValueError(f"the policy's weights give a non-finite motion angle ({phi}) for this {self.state} state: "
+                             "the policy is broken (diverged or corrupt weights), not the state")  # fmt: skip
+        return min(max(phi, -math.pi), math.pi)  # float32's pi is above float64's
 
 
 def motion_direction(phi: float) -> np.ndarray:

@@ -52,7 +52,7 @@ def _as_batch(depth: np.ndarray | torch.Tensor, no_return: str = "refuse") -> tu
     arr = arr.float()
     negative = arr < 0  # -inf included
     if negative.any():
-        raise ValueError(f"depth must be metres >= 0, got {int(negative.sum())} negative pixels (min {float(arr.min()):.3g})")
+        raise ValueError(f"depth must be metres >= 0, got {int(negative.sum())} negative pixels (min {float(arr[negative].min()):.3g})")
     missing = torch.isnan(arr) | (arr == 0) | (arr == torch.inf)
     if missing.any():
         if no_return == "refuse":
@@ -102,12 +102,18 @@ class HangPredictor:
 
     @torch.no_grad()
     def predict(self, depth: np.ndarray | torch.Tensor) -> np.ndarray:
-        """P(fall) (scalar or (B,)), or CoM (m): (3,)/(B, 3) or (51, 3)/(B, 51, 3)."""
+        """P(fall) (scalar or (B,)), or CoM (m): (3,)/(B, 3) or (51, 3)/(B, 51, 3); ValueError
+        when the network's output is not finite (broken weights: no result is returned)."""
         batch, single = _as_batch(depth, self.no_return)
         out = self.net(preprocess(batch).to(self.device))
         if self.head == "classification":
             out = torch.sigmoid(out)
-        out = out.cpu().numpy()
+        out = out.float().cpu().numpy()
+        bad = ~np.isfinite(out.reshape(len(out), -1)).all(axis=1)
+        if bad.any():
+            raise ValueError(f"the checkpoint's weights give non-finite outputs for this input ({int(bad.sum())} of "
+                             f"{len(out)} images: NaN or inf {'P(fall)' if self.head == 'classification' else 'CoM'}): "
+                             "the network is broken (diverged or corrupt weights), not the image")  # fmt: skip
         return out[0] if single else out
 
 
@@ -120,13 +126,19 @@ class ReleaseChoice:
 def choose_release(predictor: HangPredictor, render: Callable[[np.ndarray], np.ndarray], candidates: np.ndarray) -> ReleaseChoice:
     """Closing the loop: for each candidate release position (K, 3) m, world frame, get the
     depth image of the held cloth there (``render``, from the robot's camera or a simulator)
-    and release where HangNet predicts the lowest P(fall)."""
+    and release where HangNet predicts the lowest P(fall). Candidates must be finite real
+    numbers (ValueError before any rendering otherwise)."""
     if predictor.head != "classification":
         raise ValueError(f"choose_release needs a classification HangNet, got head {predictor.head!r}")
-    candidates = np.asarray(candidates, float)
-    if candidates.ndim != 2 or candidates.shape[1] != 3 or len(candidates) == 0:
-        raise ValueError(f"candidates must have shape (K, 3) with K >= 1, got {candidates.shape}")
-    depth = np.stack([render(c) for c in candidates])
+    c = np.asarray(candidates)
+    if c.dtype.kind not in "fiu" or c.ndim != 2 or c.shape[1] != 3 or len(c) == 0:
+        raise ValueError(f"candidates must be finite real metres of shape (K, 3) with K >= 1, got dtype {c.dtype} shape {c.shape}")
+    candidates = c.astype(float)
+    if not np.isfinite(candidates).all():
+        rows = np.flatnonzero(~np.isfinite(candidates).all(axis=1))
+        raise ValueError(f"candidates must be finite real metres of shape (K, 3); rows {rows.tolist()[:10]} of "
+                         f"{len(candidates)} hold NaN or inf")  # fmt: skip
+    depth = np.stack([render(k) for k in candidates])
     scores = np.atleast_1d(predictor.predict(depth))
     if not np.all(np.isfinite(scores)):
         raise ValueError(f"HangNet gave non-finite P(fall) {scores.tolist()}: no release can be chosen from them")

@@ -31,6 +31,30 @@ def check_points(points: np.ndarray, name: str = "points", min_points: int = 1) 
     return a.astype(np.float64, copy=False)
 
 
+def check_real(value, name: str, low: float, high: float, unit: str, low_open: bool = True) -> float:
+    """``value`` as a float when it is a real number (not a bool, a string or an array) in
+    (``low``, ``high``] (``[low, high]`` with ``low_open=False``), or a ValueError naming
+    ``name``, the range and what came."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    v = float(value) if ok else float("nan")
+    if not (np.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g} {unit} (a real number, at most {high:g} {unit}), "
+                         f"got {value!r}")  # fmt: skip
+    return v
+
+
+def check_direction(value, name: str = "up") -> np.ndarray:
+    """``value`` as a unit float64 (3,) vector when it is a finite non-zero real 3-vector, or a
+    ValueError naming ``name`` and what came."""
+    a = np.asarray(value)
+    v = a.astype(np.float64) if a.dtype.kind in "fiu" and a.shape == (3,) else np.zeros(3)
+    if not (np.isfinite(v).all() and v.any()):
+        raise ValueError(f"{name} must be a finite non-zero (3,) direction, got {a.tolist() if a.size <= 10 else a.shape} "
+                         f"(dtype {a.dtype})")  # fmt: skip
+    v = v / np.abs(v).max()  # first: a huge vector's norm cannot overflow
+    return v / np.linalg.norm(v)
+
+
 @dataclass(frozen=True)
 class Plane:
     """``normal . p + offset = 0``; ``normal`` is a unit vector."""

@@ -187,11 +187,17 @@ def _stored_hash(path: Path) -> str | None:
         return None
 
 
+#: The shards' storage layout (chunking and filters). The merge copies compressed chunks as
+#: stored, so a shard of another layout (2: every field checksummed) is rendered again.
+SHARD_LAYOUT = 2
+
+
 def _shard_ok(path: Path, chash: str, start: int, stop: int) -> bool:
     try:
         with h5py.File(path, "r") as f:
             return (
                 f.attrs.get("config_hash") == chash
+                and int(f.attrs.get("layout", 1)) == SHARD_LAYOUT
                 and int(f.attrs.get("start", -1)) == start
                 and int(f.attrs.get("stop", -1)) == stop
                 and bool(f.attrs.get("complete", False))
@@ -221,7 +227,8 @@ class _ShardWriter:
             self.redraws.append([index, reasons])
 
     def commit(self, start: int, stop: int, chash: str) -> None:
-        write_attrs(self.f, {"config_hash": chash, "start": start, "stop": stop, "redraws": json.dumps(self.redraws), "complete": True})
+        write_attrs(self.f, {"config_hash": chash, "start": start, "stop": stop, "redraws": json.dumps(self.redraws), "complete": True,
+                              "layout": SHARD_LAYOUT})
         self.f.close()
         _fsync_replace(self.tmp, self.path)
 

@@ -10,7 +10,7 @@ import pytest
 HYDRA_APPS = {  # command -> options its help must list before Hydra's flags
     ("-m", "synth"): ["num_examples=N", "num_trajectories=T", "workers=K", "job=J num_jobs=N"],
     ("train.py",): ["experiment=NAME", "ckpt_path=last|PATH", "trainer=cpu|gpu|ddp"],
-    ("evaluate.py",): ["task=hang|unfold|iron|fold|fold_control", "name=NAME", "resume=same|any"],
+    ("evaluate.py",): ["task=hang|unfold|iron|fold|fold_control", "name=NAME", "resume=same|any|rerun"],
     ("export.py",): ["ckpt=PATH", "out=DIR", "opset=N", "formats=[onnx,pt2]"],
 }
 

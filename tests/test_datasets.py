@@ -129,3 +129,61 @@ def test_merge_and_summary_refuse_files_that_are_not_valid_datasets(tiny_hanging
         assert merge_main([str(path)]) == 1 and says in capsys.readouterr().err
         assert summary_main([str(path)]) == 1 and says in capsys.readouterr().err
     assert summary_main([str(tiny_hanging)]) == 0 and '"num_examples": 6' in capsys.readouterr().out
+
+
+def _flip(path, name: str, row: int = 0, nbytes: int = 8) -> None:
+    """Flip ``nbytes`` bytes of dataset ``name``'s stored data in place (as a disk would)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        ds = f[name]
+        offset = ds.id.get_chunk_info(0).byte_offset if ds.chunks else ds.id.get_offset()
+        offset += row * int(np.prod(ds.shape[1:], dtype=int)) * ds.dtype.itemsize
+    with open(path, "r+b") as fh:
+        fh.seek(offset)
+        data = bytearray(fh.read(nbytes))
+        fh.seek(offset)
+        fh.write(bytes(b ^ 0xFF for b in data))
+
+
+@pytest.mark.parametrize("name", ["com_trajectory", "params/cloth_mass", "fell", "depth"])
+def test_flipped_bytes_in_any_field_fail_validation(tiny_hanging, tmp_path, name):
+    import shutil
+
+    import h5py
+
+    from datasets.schema import checksums_on, validate_hanging
+
+    bad = tmp_path / "bad.h5"
+    shutil.copy(tiny_hanging, bad)
+    with h5py.File(bad, "r") as f:
+        assert checksums_on(f) == []  # every field carries its chunks' checksums
+        assert validate_hanging(f, bad) == []
+    _flip(bad, name, nbytes=64 if name == "depth" else 4)
+    with h5py.File(bad, "r") as f:
+        problems = validate_hanging(f, bad)
+    assert problems and ("corrupt chunk" in " ".join(problems) or "cannot be read" in " ".join(problems)), problems
+
+
+def test_values_outside_the_scene_or_the_distributions_fail_validation(tiny_hanging, tmp_path):
+    """A CoM below the floor or a cloth of 6e22 kg, written with valid checksums (a bug, or
+    a file whose config does not describe it), is caught by the value checks."""
+    import shutil
+
+    import h5py
+
+    from datasets.schema import validate_hanging
+
+    bad = tmp_path / "bad.h5"
+    shutil.copy(tiny_hanging, bad)
+    with h5py.File(bad, "r+") as f:
+        com = f["com_trajectory"][:]
+        com[2, 10] = [0.1, 122.0, -4.0]
+        f["com_trajectory"][:] = com
+        mass = f["params/cloth_mass"][:]
+        mass[1] = 6e22
+        f["params/cloth_mass"][:] = mass
+    with h5py.File(bad, "r") as f:
+        problems = " ".join(validate_hanging(f, bad))
+    assert "com_trajectory leaves the scene" in problems and "row 2" in problems
+    assert "params/cloth_mass: 1 values outside its distribution's bounds [0.2, 1.0]" in problems and "6e+22" in problems

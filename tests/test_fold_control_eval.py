@@ -84,3 +84,36 @@ def test_the_controller_ends_its_first_phase_when_its_state_shows_the_contact(tm
     folded[121:, 0] = 0.4 - s[121:]
     folded[121:, 2] = 0.004
     assert act({"midline": folded, **grip}) is None
+
+
+def test_a_resumed_run_never_relabels_rows_it_did_not_make(tmp_path, monkeypatch):
+    """The probe: a folder made with one step limit and seed, rerun with another limit and
+    seed, ran nothing and rewrote run.json to the new settings; another seed mixed rows."""
+    from evaluation.fold_control.trials import run
+
+    monkeypatch.setattr("evaluation.harness.revision", lambda: "0123abcd")  # one revision, whatever the work tree does
+
+    out = tmp_path / "r"
+    base = ["methods=[circular]", "episodes=1", "env.settle_steps=2", "env.settle_start_steps=2", "workers=1"]
+    run(compose_evaluate("fold_control", out, *base, "env.max_steps=10", "seed=0"))
+    before = (out / "run.json").read_text()
+    with pytest.raises(ConfigError, match="row config"):
+        run(compose_evaluate("fold_control", out, *base, "env.max_steps=8", "seed=1"))
+    assert (out / "run.json").read_text() == before
+    m = run(compose_evaluate("fold_control", out, *base, "env.max_steps=10", "seed=1"))  # another seed: its own rows
+    rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 and len({r["seed"] for r in rows}) == 2
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["config"]["seed"] == 1 and run_json["rows"]["reported"] == 1 and run_json["rows"]["in_file"] == 2
+    assert m["methods"]["circular"]["episodes"] == 1
+    # a spot rerun of each revision's first row marks the committed rows: identical, then a tampered row differs
+    from evaluation.diagnostics.rerun import spot
+
+    (v,) = spot(out, 1)
+    assert v["identical"] and v["revision"] == "0123abcd" and v["keys"] == [f"circular/0/{rows[0]['seed']}"]
+    lines = (out / "trials.jsonl").read_text().splitlines()
+    tampered = {**json.loads(lines[0]), "misalignment_m": 0.5}
+    (out / "trials.jsonl").write_text("\n".join([json.dumps(tampered), *lines[1:]]) + "\n")
+    (v,) = spot(out, 1)
+    assert not v["identical"] and "misalignment_m: committed 0.5" in v["differences"][0]
+    assert [x["identical"] for x in json.loads((out / "manifest.json").read_text())["spot_reruns"]] == [False]  # replaced

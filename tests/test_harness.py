@@ -60,27 +60,100 @@ def test_trial_log_resumes_and_refuses_rows_of_another_config_or_revision(tmp_pa
     (run,) = manifest["runs"]
     assert run["rows"] == 3 and run["config_hash"] == config_hash({"k": 2}) and run["revision"] == log.revision
     lines = (tmp_path / TRIALS).read_text().splitlines()
+    assert all(json.loads(x)["provenance"] == {"revision": log.revision, "row_config": config_hash({"k": 2})} for x in lines)
     # the same config and revision: resumed, only the missing trial runs
     again = TrialLog(tmp_path, key, {"k": 2})
     again.run([1, 2, 3, 4], str, _square, lambda s: (s, 2), workers=1)
     assert (tmp_path / TRIALS).read_text().splitlines()[:3] == lines and len(again.done) == 4
-    # another row config or revision: reporting the rows is fine, adding rows beside them is refused
-    assert len(TrialLog(tmp_path, key, {"k": 3}).run([1, 2], str, _square, lambda s: (s, 3), workers=1)) == 4
-    with pytest.raises(ConfigError, match="row config"):
-        TrialLog(tmp_path, key, {"k": 3}).run([5], str, _square, lambda s: (s, 3), workers=1)
+    # another row config: refused whatever resume says, even with nothing left to run (no relabelling)
+    for resume in ("same", "any", "rerun"):
+        with pytest.raises(ConfigError, match="row config"):
+            TrialLog(tmp_path, key, {"k": 3}, resume=resume).run([1, 2], str, _square, lambda s: (s, 3), workers=1)
+    # another revision: refused with resume=same, also with nothing left to run
     monkeypatch.setattr("evaluation.harness.revision", lambda: "0123abcd")
-    with pytest.raises(ConfigError, match="revision 0123abcd"):
-        TrialLog(tmp_path, key, {"k": 2}).run([5], str, _square, lambda s: (s, 2), workers=1)
-    kept = TrialLog(tmp_path, key, {"k": 3}, resume="any")
-    kept.run([5], str, _square, lambda s: (s, 3), workers=1)
-    runs = json.loads((tmp_path / MANIFEST).read_text())["runs"]
-    assert [(r["revision"], r["rows"]) for r in runs] == [(log.revision, 3), (log.revision, 1), ("0123abcd", 1)]
-    assert runs[-1]["config_hash"] == config_hash({"k": 3}) and "numpy" in runs[-1]["environment"]
+    for specs in ([1, 2], [5]):
+        with pytest.raises(ConfigError, match="revision 0123abcd"):
+            TrialLog(tmp_path, key, {"k": 2}).run(specs, str, _square, lambda s: (s, 2), workers=1)
+    assert len((tmp_path / TRIALS).read_text().splitlines()) == 4
     # rows without a manifest are refused too
-    (tmp_path / MANIFEST).unlink()
+    (tmp_path / MANIFEST).rename(tmp_path / "m.json")
+    for row in (json.loads(x) for x in (tmp_path / TRIALS).read_text().splitlines()):
+        row.pop("provenance")
+    (tmp_path / TRIALS).write_text("".join(json.dumps({k: v for k, v in json.loads(x).items() if k != "provenance"}) + "\n"
+                                           for x in (tmp_path / TRIALS).read_text().splitlines()))  # fmt: skip
     with pytest.raises(ConfigError, match="no manifest.json"):
         TrialLog(tmp_path, key, {"k": 2}).run([6], str, _square, lambda s: (s, 2), workers=1)
-    assert len((tmp_path / TRIALS).read_text().splitlines()) == 5
+
+
+def test_resume_any_joins_other_revisions_only_after_a_spot_rerun_gives_the_same_rows(tmp_path, monkeypatch):
+    key = lambda row: str(row["spec"])  # noqa: E731
+    monkeypatch.setattr("evaluation.harness.revision", lambda: "aaaa")
+    TrialLog(tmp_path, key, {"k": 2}).run([1, 2, 3], str, _square, lambda s: (s, 2), workers=1)
+    monkeypatch.setattr("evaluation.harness.revision", lambda: "bbbb")
+    # the code changed what a row holds (simulated: another factor): the spot rerun differs, joining is refused
+    with pytest.raises(ConfigError, match=r"revision aaaa do not rerun identical under bbbb \(1: value: committed 2, rerun 5"):
+        TrialLog(tmp_path, key, {"k": 2}, resume="any").run([1, 2, 3, 4], str, _square, lambda s: (s, 5), workers=1)
+    assert len((tmp_path / TRIALS).read_text().splitlines()) == 3  # nothing added
+    # the verdict is kept: the same two revisions are refused again without a rerun
+    with pytest.raises(ConfigError, match="do not rerun identical"):
+        TrialLog(tmp_path, key, {"k": 2}, resume="any").run([1, 2, 3, 4], str, _square, lambda s: (s, 2), workers=1)
+    # under a revision whose rows rerun the same, they are joined, and the verdict recorded
+    monkeypatch.setattr("evaluation.harness.revision", lambda: "bbbc")
+    log = TrialLog(tmp_path, key, {"k": 2}, resume="any", spot=2)
+    log.run([1, 2, 3, 4], str, _square, lambda s: (s, 2), workers=1)
+    m = json.loads((tmp_path / MANIFEST).read_text())
+    v = m["spot_reruns"][-1]
+    assert (v["revision"], v["rerun_at"], v["keys"], v["identical"], v["differences"]) == ("aaaa", "bbbc", ["1", "2"], True, [])
+    s = log.summary([1, 2, 3, 4], str)
+    assert s["revisions"] == {"aaaa": 3, "bbbc": 1} and s["reported"] == 4 and s["in_file"] == 4
+    # resume=rerun runs the rows of other revisions again: the new rows supersede the old
+    monkeypatch.setattr("evaluation.harness.revision", lambda: "cccc")
+    log = TrialLog(tmp_path, key, {"k": 2}, resume="rerun")
+    done = log.run([1, 2, 3, 4], str, _square, lambda s: (s, 2), workers=1)
+    assert {k: r["provenance"]["revision"] for k, r in done.items()} == {"1": "cccc", "2": "cccc", "3": "cccc", "4": "cccc"}
+    assert log.summary([1, 2, 3, 4], str)["revisions"] == {"cccc": 4}
+    assert len((tmp_path / TRIALS).read_text().splitlines()) == 8 and len(TrialLog(tmp_path, key, {"k": 2}).done) == 4
+
+
+def test_a_last_line_cut_by_a_kill_is_set_aside_and_the_counts_come_from_valid_rows(tmp_path):
+    from evaluation.harness import provenance, write_run
+
+    key = lambda row: str(row["spec"])  # noqa: E731
+    TrialLog(tmp_path, key, {"k": 2}).run([1, 2], str, _square, lambda s: (s, 2), workers=1)
+    with (tmp_path / TRIALS).open("a") as fh:
+        fh.write('{"spec": 3, "val')  # a kill during the write of row 3
+    log = TrialLog(tmp_path, key, {"k": 2})
+    assert len(log.done) == 2 and log.partial
+    log.run([1, 2, 3], str, _square, lambda s: (s, 2), workers=1)
+    lines = (tmp_path / TRIALS).read_text().splitlines()
+    assert [json.loads(x)["spec"] for x in lines] == [1, 2, 3]  # row 3 on a line of its own, readable
+    assert (tmp_path / f"{TRIALS}.partial-1").read_text() == '{"spec": 3, "val'
+    m = json.loads((tmp_path / MANIFEST).read_text())
+    assert m["set_aside"][0]["file"] == f"{TRIALS}.partial-1" and m["set_aside"][0]["bytes"] == 16
+    run = write_run(tmp_path, "unfold", {"task": "unfold"}, rows=log.summary([1, 2, 3], str))
+    assert run["trials"]["rows"] == 3 and run["rows"]["reported"] == 3 and run["rows"]["set_aside"]
+    assert provenance(tmp_path)["rows"] == 3
+
+
+@pytest.mark.parametrize("line, what", [("null", "got NoneType"), ("[1, 2]", "got list"), ('{"value": 4}', "no field 'spec'"),
+                                        ('{"spec": 1, "value": 2', "not a JSON line")])  # fmt: skip
+def test_a_malformed_trial_line_is_an_error_naming_the_file_and_line(tmp_path, line, what):
+    from evaluation.harness import load_rows
+
+    (tmp_path / TRIALS).write_text('{"spec": 1, "value": 2}\n' + line + '\n{"spec": 2, "value": 4}\n')
+    key = lambda row: str(row["spec"])  # noqa: E731
+    with pytest.raises(ValueError, match=rf"{TRIALS}:2: .*{what}"):
+        load_rows(tmp_path / TRIALS, key)
+    with pytest.raises(ValueError, match=rf"{TRIALS}:2: "):
+        TrialLog(tmp_path, key, {"k": 2})
+
+
+def test_a_folder_of_another_task_is_refused(tmp_path):
+    from evaluation.harness import write_run
+
+    write_run(tmp_path, "iron", {"task": "iron"})
+    with pytest.raises(ConfigError, match="holds a 'iron' report"):
+        write_run(tmp_path, "fold", {"task": "fold"})
 
 
 def test_the_run_time_sums_every_invocation_and_the_page_opens_with_the_summary(tmp_path):

@@ -100,10 +100,11 @@ def run(cfg):
 
     from evaluation.fold import report
     from evaluation.fold.config import check
-    from evaluation.harness import write_run
+    from evaluation.harness import claim, write_run
     from pipelines.fold import StripStateEstimator
 
     check(cfg)
+    claim(Path(cfg.out), 'fold')
     t0 = time.perf_counter()
     est = StripStateEstimator.from_checkpoint(cfg.foldnet)
     data = Path(cfg.data_file)

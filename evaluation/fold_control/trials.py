@@ -24,7 +24,7 @@ class Spec:
 
     @property
     def key(self) -> str:
-        return f"{self.method}/{self.episode}"
+        return f"{self.method}/{self.episode}/{self.seed}"
 
 
 def specs(methods: list[str], episodes: int, seed: int) -> list[Spec]:
@@ -33,7 +33,9 @@ def specs(methods: list[str], episodes: int, seed: int) -> list[Spec]:
 
 
 def row_key(row: dict) -> str:
-    return f"{row['method']}/{row['episode']}"
+    """The trial of a row: method, episode and the strip's seed (so rows of two run seeds
+    never stand for each other)."""
+    return f"{row['method']}/{row['episode']}/{row['seed']}"
 
 
 def file_sha(path: str | None) -> str | None:
@@ -110,8 +112,10 @@ def run(cfg):
     strip = OmegaConf.to_container(cfg.strip, resolve=True)
     todo = specs(list(cfg.methods), cfg.episodes, cfg.seed)
     t0 = time.perf_counter()
-    trials = TrialLog(cfg.out, row_key, row_config(cfg, env), cfg.resume)
+    trials = TrialLog(cfg.out, row_key, row_config(cfg, env), cfg.resume, cfg.spot_rerun)
+    trials.check()
     args = lambda s: (s, strip, env, cfg.policy, cfg.state, cfg.foldnet)  # noqa: E731
     trials.run(todo, lambda s: s.key, run_one, args, cfg.workers, preload=["evaluation.fold_control.trials", "synth.replay.fold"])
-    run = write_run(trials.out, "fold_control", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
+    run = write_run(trials.out, "fold_control", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0,
+                    trials.summary(todo, lambda s: s.key))  # fmt: skip
     return report.build(trials.out, trials.rows(todo, lambda s: s.key), run)

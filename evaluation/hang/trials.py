@@ -85,9 +85,10 @@ def run(cfg):
     from evaluation.hang import metrics as hm
     from evaluation.hang import report
     from evaluation.hang.config import check
-    from evaluation.harness import write_run
+    from evaluation.harness import claim, write_run
 
     check(cfg)
+    claim(Path(cfg.out), 'hang')
     t0 = time.perf_counter()
     out = Path(cfg.out)
     data = Path(cfg.data_file)

@@ -233,7 +233,8 @@ def run(cfg):
     c = cfg.iron
     todo = specs(c.perception_trials, c.calibration_trials, c.ironing_trials, cfg.seed, list(c.ironing_bands))
     t0 = time.perf_counter()
-    trials = TrialLog(cfg.out, row_key, row_config(scene, controller, c.max_iterations), cfg.resume)
+    trials = TrialLog(cfg.out, row_key, row_config(scene, controller, c.max_iterations), cfg.resume, cfg.spot_rerun)
+    trials.check()
 
     def args(bands):
         return lambda s: (s, scene, c.max_iterations, controller, bands)
@@ -250,5 +251,6 @@ def run(cfg):
     if c.run_missing and cal_rows and "calibrated" in c.ironing_bands:
         band = calibrate(cal_rows)["wild_voxel_band"]
         trials.run(longest_first(todo), lambda s: s.key, run_one, args({**fixed, "calibrated": band}), c.workers)
-    run = write_run(trials.out, "iron", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
+    run = write_run(trials.out, "iron", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0,
+                    trials.summary(todo, lambda s: s.key))  # fmt: skip
     return report.build(trials.out, trials.rows(todo, lambda s: s.key), run)

@@ -310,10 +310,12 @@ def run(cfg):
     t73, t74 = plan_specs(u, cfg.seed)
     specs = list({s.key: s for s in t73 + t74}.values())
     t0 = time.perf_counter()
-    trials = TrialLog(cfg.out, row_key, row_config(scene, u.path, u.max_actions), cfg.resume)
+    trials = TrialLog(cfg.out, row_key, row_config(scene, u.path, u.max_actions), cfg.resume, cfg.spot_rerun)
+    trials.check()
     if u.run_missing:
         trials.run(specs, lambda s: s.key, run_one, lambda s: (s, scene, False, u.path, u.max_actions), u.workers)
-    run = write_run(trials.out, "unfold", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
+    run = write_run(trials.out, "unfold", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0,
+                    trials.summary(specs, lambda s: s.key))  # fmt: skip
     figure = None
     if u.overlays:
         ov = [TrialSpec(c, 0, "3d", m, cfg.seed, 1) for c in u.categories for m in u.methods]

@@ -43,6 +43,14 @@ MAX_VOXELS_PER_POINT = 1000
 MIN_VIEW_COS = 0.087
 #: m: the largest radius accepted (a neighbourhood wider than any garment scan is a unit mistake)
 MAX_RADIUS = 10.0
+#: Normals (and WiLD's balls) are refused when fewer than this share of the points has the
+#: neighbours they need within the radius (3 points for a normal, one other point for a WiLD
+#: ball): a cloud too sparse for the radius, or not in metres (a scan in millimetres has no
+#: neighbour within 2 cm), would come back as all NaN (or, with given normals, all 1: flat).
+MIN_NEIGHBOURED_SHARE = 0.5
+#: RSD keeps two float64 bins per point and subdivision: (N x nr_subdiv) is refused above
+#: this (~320 MB; a 42 k-point scan at PCL's default nr_subdiv = 5 needs 2.1e5).
+MAX_RSD_BINS = 20_000_000
 
 
 def _check_radius(**radii: float) -> None:
@@ -60,6 +68,40 @@ def _check(points, viewpoint, method) -> tuple[np.ndarray, np.ndarray]:
     if vp.shape != (3,) or not np.all(np.isfinite(vp)):
         raise ValueError(f"viewpoint must be a finite (3,) point in metres, got {np.asarray(viewpoint).tolist()}")
     return pts, vp
+
+
+def _check_normals(point_normals, pts: np.ndarray) -> np.ndarray:
+    """Given normals as float64 (N, 3) unit vectors: rows holding NaN stay NaN (undefined, as
+    `normals` returns them), the others are normalised; zero-length or infinite rows, another
+    shape or a non-real dtype raise ValueError."""
+    a = np.asarray(point_normals)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"point_normals must be real (float) vectors (N, 3), got dtype {a.dtype}")
+    if a.shape != pts.shape:
+        raise ValueError(f"point_normals must be (N, 3) = {pts.shape}, got {a.shape}")
+    a = a.astype(np.float64)
+    undefined = np.isnan(a).any(axis=1)
+    inf = ~undefined & np.isinf(a).any(axis=1)
+    scale = np.where(undefined | inf, 1.0, np.abs(a).max(axis=1))  # scaled first: a huge row's norm cannot overflow
+    zero = ~undefined & ~inf & ~(scale > 0)
+    if inf.any() or zero.any():
+        got = ", ".join(f"{int(k.sum())} {w} rows" for k, w in ((zero, "zero-length"), (inf, "inf")) if k.any())
+        raise ValueError(f"point_normals must be finite non-zero vectors (normalised here; NaN rows mark undefined normals), "
+                         f"got {got} of {len(a)}")  # fmt: skip
+    with np.errstate(invalid="ignore"):
+        b = a / np.where(scale > 0, scale, 1.0)[:, None]
+        return b / np.linalg.norm(b, axis=1, keepdims=True)
+
+
+def _refuse_sparse(method: str, what: str, name: str, radius: float, have: int, pts: np.ndarray) -> None:
+    """ValueError when fewer than `MIN_NEIGHBOURED_SHARE` of the points (``have`` of them) have
+    the neighbours ``what`` needs within ``radius`` (argument ``name``)."""
+    if have >= MIN_NEIGHBOURED_SHARE * len(pts):
+        return
+    extent = pts.max(axis=0) - pts.min(axis=0)
+    raise ValueError(f"the {method} method found {what} within {name} {radius:g} m for {have} of {len(pts)} points (extent "
+                     f"{np.round(extent, 3).tolist()} m; at least {MIN_NEIGHBOURED_SHARE:.0%} must have them): the cloud is too "
+                     f"sparse for this radius, or not in metres (millimetres?): give the points in metres, or raise {name}")  # fmt: skip
 
 
 def _ball_pairs(tree: cKDTree, pts: np.ndarray, radius: float):
@@ -105,15 +147,17 @@ def normals(points: np.ndarray, radius: float = 0.02, viewpoint=None, method: st
     """(N, 3) unit normals by PCA of the points within ``radius`` (m), oriented towards
     ``viewpoint`` (default the origin, the camera of a camera-frame cloud; a viewpoint in the
     surface's plane is refused, `MIN_VIEW_COS`); NaN rows where a ball holds fewer than 3
-    points."""
+    points (refused, ValueError, when that leaves fewer than `MIN_NEIGHBOURED_SHARE` of the
+    points a normal: a cloud too sparse for ``radius``, or not in metres)."""
     return _normals(points, radius, viewpoint, method, strict=True)
 
 
-def _normals(points, radius, viewpoint, method, strict: bool) -> np.ndarray:
+def _normals(points, radius, viewpoint, method, strict: bool, name: str = "radius") -> np.ndarray:
     """`normals`; ``strict=False`` orients without refusing an ambiguous viewpoint (for RSD,
-    which takes normals as lines, so their orientation is moot)."""
+    which takes normals as lines, so their orientation is moot); ``name`` the radius's
+    argument name in messages."""
     pts, vp = _check(points, viewpoint, method)
-    _check_radius(radius=radius)
+    _check_radius(**{name: radius})
     if method == "exact":
         tree = cKDTree(pts)
         n = len(pts)
@@ -139,6 +183,7 @@ def _normals(points, radius, viewpoint, method, strict: bool) -> np.ndarray:
         s2 = np.stack([grid.filter(p[:, a] * p[:, b], radius, interpolate=False) for a in range(3) for b in range(3)], axis=1)
         out = _normals_from_moments(np.round(count), s1, s2.reshape(-1, 3, 3))
     ok = np.isfinite(out).all(axis=1)
+    _refuse_sparse(method, "the 3 points a normal needs", name, radius, int(ok.sum()), pts)
     out[ok] = _orient(out[ok], pts[ok], vp, strict)
     return out
 
@@ -185,23 +230,31 @@ def wild(points: np.ndarray, radius: float = 0.03, normal_radius: float = 0.02, 
          point_normals: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """(N,) WiLD (eq. 5.4) of an (N, 3) cloud in metres: 1 on a plane, lower where the normals
     around a point turn (wrinkles, rims). ``point_normals`` (N, 3) skips the normal estimation
-    (radius ``normal_radius``, oriented to ``viewpoint``). NaN where the normal is undefined."""
+    (radius ``normal_radius``, oriented to ``viewpoint``); given normals are normalised (NaN
+    rows: undefined; zero-length or infinite ones are refused). NaN where the normal is
+    undefined. A cloud too sparse for the radii, or not in metres, is refused (ValueError) by
+    either method: the voxel method's grid would be too large, the exact method's balls empty
+    (`MIN_NEIGHBOURED_SHARE`)."""
     pts, vp = _check(points, viewpoint, method)
     _check_radius(radius=radius, normal_radius=normal_radius)
-    nrm = normals(pts, normal_radius, vp, method) if point_normals is None else np.asarray(point_normals, float)
-    if nrm.shape != pts.shape:
-        raise ValueError(f"point_normals must be (N, 3) = {pts.shape}, got {nrm.shape}")
+    if point_normals is None:
+        nrm = _normals(pts, normal_radius, vp, method, strict=True, name="normal_radius")
+    else:
+        nrm = _check_normals(point_normals, pts)
     ok = np.isfinite(nrm).all(axis=1)
     n0 = np.where(ok[:, None], nrm, 0.0)
     if method == "exact":
         n = len(pts)
         count = np.zeros(n)
+        members = np.zeros(n)
         s = np.zeros((n, 3))
         for i, j in _ball_pairs(cKDTree(pts), pts, radius):
             w = ok[j].astype(float)
             count += np.bincount(i, weights=w, minlength=n)
+            members += np.bincount(i, minlength=n)
             for a in range(3):
                 s[:, a] += np.bincount(i, weights=n0[j, a], minlength=n)
+        _refuse_sparse(method, "another point (a WiLD ball needs one)", "radius", radius, int((members >= 2).sum()), pts)
     else:
         grid = _VoxelGrid(pts, radius * VOXEL_FRACTION)
         count = grid.filter(ok.astype(float), radius)
@@ -221,21 +274,30 @@ def rsd(points: np.ndarray, radius: float = 0.03, plane_radius: float = 0.1, nor
     in [0, pi/2]) is kept (the first bin starts at 0, as the query point is its own first
     neighbour); radii are the least-squares fits of d = r alpha through the bin centres,
     capped at ``plane_radius``, corrected by x1.1 (min) and x0.9 (max) as PCL does, and
-    swapped if needed."""
+    swapped if needed. ``point_normals`` as in `wild`. The bins are bounded (`MAX_RSD_BINS`),
+    and a cloud too sparse for the radii (or not in metres) is refused, as in `wild`."""
     pts, vp = _check(points, viewpoint, "exact")
     _check_radius(radius=radius, plane_radius=plane_radius, normal_radius=normal_radius)
-    if not (isinstance(nr_subdiv, (int, np.integer)) and nr_subdiv >= 1):
+    if not (isinstance(nr_subdiv, (int, np.integer)) and not isinstance(nr_subdiv, bool) and nr_subdiv >= 1):
         raise ValueError(f"nr_subdiv must be an integer >= 1, got {nr_subdiv!r}")
-    # RSD takes the angle between normals as lines: their orientation (and so the viewpoint) is moot
-    nrm = _normals(pts, normal_radius, vp, "exact", strict=False) if point_normals is None else np.asarray(point_normals, float)
-    if nrm.shape != pts.shape:
-        raise ValueError(f"point_normals must be (N, 3) = {pts.shape}, got {nrm.shape}")
     n = len(pts)
+    if n * int(nr_subdiv) > MAX_RSD_BINS:
+        raise ValueError(f"nr_subdiv={int(nr_subdiv)} for {n} points would need {n * int(nr_subdiv):.3g} bins "
+                         f"({2 * 8 * n * int(nr_subdiv) / 2**30:.3g} GiB); at most {MAX_RSD_BINS:.0e} (N x nr_subdiv): "
+                         "lower nr_subdiv (PCL's default is 5) or subsample the cloud")  # fmt: skip
+    nr_subdiv = int(nr_subdiv)
+    # RSD takes the angle between normals as lines: their orientation (and so the viewpoint) is moot
+    if point_normals is None:
+        nrm = _normals(pts, normal_radius, vp, "exact", strict=False, name="normal_radius")
+    else:
+        nrm = _check_normals(point_normals, pts)
     amin = np.full((n, nr_subdiv), np.inf)
     amax = np.full((n, nr_subdiv), -np.inf)
     amin[:, 0] = amax[:, 0] = 0.0
     tree = cKDTree(pts)
+    members = np.zeros(n)
     for i, j in _ball_pairs(tree, pts, radius):
+        members += np.bincount(i, minlength=n)
         keep = i != j
         i, j = i[keep], j[keep]
         d = np.linalg.norm(pts[i] - pts[j], axis=1)
@@ -246,6 +308,7 @@ def rsd(points: np.ndarray, radius: float = 0.03, plane_radius: float = 0.1, nor
         flat = i * nr_subdiv + b
         np.minimum.at(amin.reshape(-1), flat, ang)
         np.maximum.at(amax.reshape(-1), flat, ang)
+    _refuse_sparse("exact", "another point (RSD's bins need one)", "radius", radius, int((members >= 2).sum()), pts)
     used = amax >= 0
     f = (np.arange(nr_subdiv) + 0.5) * radius / nr_subdiv
     pmin, pmax = np.where(used, amin, 0.0), np.where(used, amax, 0.0)

@@ -24,6 +24,12 @@ from scipy.sparse.csgraph import dijkstra
 
 BAND = (0.4, 0.95)
 RESOLUTION = 0.005
+#: m/px: the coarsest top view accepted (a pixel wider than any garment is a unit mistake)
+MAX_RESOLUTION = 1.0
+#: The top view is refused above this many cells (its index alone is 8 bytes a cell, ~160 MB;
+#: a 0.6 x 0.4 m garment at the default 5 mm needs ~1e4): a tiny resolution or a far outlier
+#: would ask for terabytes.
+MAX_TOP_VIEW_CELLS = 20_000_000
 DILATE, ERODE = 3, 11
 
 
@@ -105,7 +111,22 @@ class TopView:
         return img[self.cells[:, 0], self.cells[:, 1]]
 
 
+def top_view_shape(points: np.ndarray, resolution: float = RESOLUTION) -> tuple[int, int]:
+    """(H, W) cells of the top view of (N >= 1, 3) points at ``resolution`` m/px; ValueError
+    above `MAX_TOP_VIEW_CELLS`."""
+    xy = points[:, :2]
+    extent = xy.max(axis=0) - xy.min(axis=0)
+    w, h = (np.floor(extent / resolution) + 1).tolist()
+    if not h * w <= MAX_TOP_VIEW_CELLS:
+        raise ValueError(f"the top view at resolution={resolution:g} m/px would need {h:.3g} x {w:.3g} = {h * w:.3g} cells "
+                         f"(extent {np.round(extent, 3).tolist()} m); at most {MAX_TOP_VIEW_CELLS:.0e}: raise resolution "
+                         "(the thesis's is 0.005 m/px) or crop the cloud to the garment")  # fmt: skip
+    return int(h), int(w)
+
+
 def top_view(points: np.ndarray, resolution: float = RESOLUTION) -> TopView:
+    """The z-buffered top view of (N >= 1, 3) board-frame points (bounded: `top_view_shape`)."""
+    top_view_shape(points, resolution)
     xy = points[:, :2]
     origin = xy.min(axis=0)
     cr = np.floor((xy - origin) / resolution).astype(np.int64)

@@ -11,6 +11,7 @@ import numpy as np
 from pipelines.iron.descriptors import wild
 from pipelines.iron.path import (
     BAND,
+    MAX_RESOLUTION,
     RESOLUTION,
     band_mask,
     check_normalise,
@@ -18,11 +19,12 @@ from pipelines.iron.path import (
     normalisation_bounds,
     skeleton_path,
     top_view,
+    top_view_shape,
     waypoints_3d,
     wrinkleness,
 )
 from pipelines.iron.segmentation import BoardSegmentation, segment_board
-from pipelines.planes import check_points, plane_frame
+from pipelines.planes import check_direction, check_points, check_real, plane_frame
 from pipelines.unfold.contour import largest_blob
 
 #: where the WiLD values are normalised: the cleaned 2D image (the thesis) or the 3D points
@@ -80,22 +82,30 @@ def plan_ironing(
     "minmax" or "percentile", `path.normalisation_bounds`) over the cleaned mask's cells
     (``normalise_on="image"``, the thesis) or over the garment's 3D points (``"points"``, an
     option), the largest blob's skeleton path.
-    ``points`` (N, 3) m in a frame with ``up`` away from the floor (default +z);
-    ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the garment)."""
+    ``points`` (N, 3) m in a frame with ``up`` (a finite non-zero 3-vector) away from the floor
+    (default +z); ``viewpoint`` (3,) the camera for orienting normals (default 1 m above the
+    garment); ``resolution`` in (0, `path.MAX_RESOLUTION`] m/px, its top view at most
+    `path.MAX_TOP_VIEW_CELLS` cells. Bad input raises ValueError saying what was expected."""
     check_normalise(normalise)  # fail before the segmentation's work
     if normalise_on not in NORMALISE_ON:
         raise ValueError(f"normalise_on must be one of {NORMALISE_ON}, got {normalise_on!r}")
     lo_hi = np.asarray(band, float)
     if lo_hi.shape != (2,) or not np.all(np.isfinite(lo_hi)) or not 0.0 <= lo_hi[0] < lo_hi[1] <= 1.0:
         raise ValueError(f"band must be (low, high) with 0 <= low < high <= 1, got {band!r}")
-    if not (np.isfinite(resolution) and resolution > 0):
-        raise ValueError(f"resolution must be > 0 m/px, got {resolution!r}")
+    resolution = check_real(resolution, "resolution", 0.0, MAX_RESOLUTION, "m/px")
+    up = None if up is None else check_direction(up, "up")
+    if viewpoint is not None:
+        v = np.asarray(viewpoint)
+        if v.dtype.kind not in "fiu" or v.shape != (3,) or not np.isfinite(v.astype(float)).all():
+            got = v.tolist() if v.size <= 10 else v.shape
+            raise ValueError(f"viewpoint must be a finite (3,) point in metres (input frame), got {got}")
     pts = check_points(points, min_points=50)
     t0 = time.perf_counter()
     seg = segment_board(pts, colors, up=up, seed=seed)
     t1 = time.perf_counter()
     g = np.flatnonzero(seg.garment)
     local, vp = board_frame_points(pts[g], seg.board, viewpoint)
+    top_view_shape(local, resolution)  # a grid too large is refused before the WiLD's work
     input_from_board = plane_frame(seg.board)
     R, t = input_from_board[:3, :3], input_from_board[:3, 3]
     w = wild(local, radius=radius, normal_radius=normal_radius, viewpoint=vp, method=method)

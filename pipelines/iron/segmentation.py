@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipelines.planes import Plane, check_points, fit_plane, largest_cluster, plane_frame, voxel_indices
+from pipelines.planes import Plane, check_direction, check_points, fit_plane, largest_cluster, plane_frame, voxel_indices
 
 THRESHOLD = 0.002  # m
 VOXEL = 0.005  # m, for RANSAC
@@ -87,7 +87,7 @@ def segment_board(points: np.ndarray, colors: np.ndarray | None = None, up: np.n
     pts = check_points(points, min_points=50)
     if colors is not None:
         colors = check_colors(colors, len(pts))
-    up = np.array([0, 0, 1.0]) if up is None else np.asarray(up, float) / np.linalg.norm(up)
+    up = np.array([0, 0, 1.0]) if up is None else check_direction(up, "up")
     first, inverse = voxel_indices(pts, VOXEL)
     vox = pts[first]
     remaining = np.ones(len(vox), bool)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipelines.geometry import Intrinsics
+from pipelines.planes import check_real
 from pipelines.unfold.clustering import Clusters, cluster_heights, threshold_clusters
 from pipelines.unfold.contour import garment_contour, largest_blob
 from pipelines.unfold.pick_place import (
@@ -82,6 +83,43 @@ class UnfoldPlan:
 
 #: m: the highest garment point a height map may hold (beyond it the map is not in metres)
 MAX_HEIGHT_M = 2.0
+#: m/px: the finest and coarsest maps accepted (a pixel wider than a garment, or narrower than
+#: a micron, is a unit mistake; below it the metric stages would underflow to 0 m²)
+MIN_RESOLUTION_M, MAX_RESOLUTION_M = 1e-6, 1.0
+#: px: the bumpiness sampling step's range; below it a path's samples (L / step) grow without
+#: bound (1e-9 px asked for tens of GB), above it every path is one sample
+MIN_STEP_PX, MAX_STEP_PX = 0.01, 1e4
+
+
+def _choice(value, name: str, options) -> str:
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {tuple(options)}, got {value!r}")
+    return value
+
+
+def _check_settings(resolution, layer_step, step, stop_flat, equalize) -> tuple[float, float, float]:
+    """The numeric and boolean settings of `plan_unfold` (types and ranges), or a ValueError
+    naming the argument, what it expects and what came."""
+    resolution = check_real(resolution, "resolution", 0.0, MAX_RESOLUTION_M, "m/px")
+    if resolution < MIN_RESOLUTION_M:
+        raise ValueError(f"resolution must be > 0 m/px and at least {MIN_RESOLUTION_M:g} m/px (the thesis's is 0.005), "
+                         f"got {resolution!r}")  # fmt: skip
+    layer_step = check_real(layer_step, "layer_step", 0.0, MAX_HEIGHT_M, "m")
+    step = check_real(step, "step", 0.0, MAX_STEP_PX, "px")
+    if step < MIN_STEP_PX:
+        raise ValueError(f"step must be > 0 px and at least {MIN_STEP_PX} px (the bumpiness sampling step; the thesis's is "
+                         f"1 px), got {step!r}")  # fmt: skip
+    if stop_flat is not None and not isinstance(stop_flat, (bool, np.bool_)):
+        raise ValueError(f"stop_flat must be True, False or None (the method's default), got {stop_flat!r}")
+    if not isinstance(equalize, (bool, np.bool_)):
+        raise ValueError(f"equalize must be True or False, got {equalize!r}")
+    return resolution, layer_step, step
+
+
+def check_seed(seed) -> int:
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    return int(seed)
 
 
 def _check_height(height: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -140,28 +178,20 @@ def plan_unfold(
     action, ``unfolded=True``, when the highest region is less than half a layer
     (``layer_step``) above the lowest layer. ``equalize`` the watershed clustering's histogram
     equalisation (off by default, see `clustering`).
-    An empty mask raises ValueError."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {tuple(METHODS)}, got {method!r}")
+    Settings are checked for type and range: ``resolution`` a real number in
+    [`MIN_RESOLUTION_M`, `MAX_RESOLUTION_M`] m/px, ``layer_step`` in (0, `MAX_HEIGHT_M`] m, ``step`` in
+    [`MIN_STEP_PX`, `MAX_STEP_PX`] px, ``stop_flat`` a bool or None, ``equalize`` a bool, the
+    names strings of their options. Bad settings, and an empty mask, raise ValueError."""
+    _choice(method, "method", METHODS)
+    resolution, layer_step, step = _check_settings(resolution, layer_step, step, stop_flat, equalize)
     opts = dict(METHODS[method])
     for k, v in (("rule", rule), ("clustering", clustering), ("pick", pick), ("start", start), ("stop_flat", stop_flat)):
         if v is not None:
             opts[k] = v
-    rule, clustering, pick, start = opts["rule"], opts["clustering"], opts["pick"], opts["start"]
-    if rule not in RULES:
-        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
-    if start not in STARTS:
-        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
-    if pick not in PICKS:
-        raise ValueError(f"pick must be one of {PICKS}, got {pick!r}")
-    if clustering not in CLUSTERINGS:
-        raise ValueError(f"clustering must be one of {CLUSTERINGS}, got {clustering!r}")
-    if not (np.isfinite(resolution) and resolution > 0):
-        raise ValueError(f"resolution must be > 0 m/px, got {resolution}")
-    if not (np.isfinite(layer_step) and layer_step > 0):
-        raise ValueError(f"layer_step must be > 0 m, got {layer_step}")
-    if not (np.isfinite(step) and step > 0):
-        raise ValueError(f"step must be > 0 px (the bumpiness sampling step), got {step}")
+    rule = _choice(opts["rule"], "rule", RULES)
+    start = _choice(opts["start"], "start", STARTS)
+    pick = _choice(opts["pick"], "pick", PICKS)
+    clustering = _choice(opts["clustering"], "clustering", CLUSTERINGS)
     h, m = _check_height(height, mask)
     m = largest_blob(m)  # garment_contour takes the largest blob of this again: cheap on one blob
     if m.sum() < MIN_GARMENT_PX:
@@ -284,8 +314,10 @@ def plan_unfold_cloud(
 ) -> UnfoldPlan:
     """3D variant: plan from an (N, 3) point cloud (m; any frame, ``up`` away from the table,
     default +z), e.g. several fused views; ``options`` go to `plan_unfold` (method, rule, clustering,
-    pick, ...). `UnfoldPlan.pick_place_points` gives the action in the cloud's frame."""
-    seg = segment_cloud(points, resolution=resolution, up=up, seed=seed)
+    pick, ...). `UnfoldPlan.pick_place_points` gives the action in the cloud's frame. The map
+    is bounded (`segmentation.MAX_MAP_CELLS`)."""
+    check_real(resolution, "resolution", 0.0, MAX_RESOLUTION_M, "m/px")
+    seg = segment_cloud(points, resolution=resolution, up=up, seed=check_seed(seed))
     plan = plan_unfold(seg.heightmap.height, seg.heightmap.mask, resolution, **options)
     return _attach(plan, seg.heightmap, segmentation=seg)
 
@@ -301,7 +333,8 @@ def plan_unfold_rgbd(
     """Colour variant: plan from one top-view RGB-D image (``rgb`` (H, W, 3) uint8, ``depth``
     (H, W) float m, OpenCV camera); the action comes back in the camera frame; ``options`` go
     to `plan_unfold`."""
-    image_mask, hm = colour_heightmap(rgb, depth, intrinsics, resolution=resolution, seed=seed)
+    check_real(resolution, "resolution", 0.0, MAX_RESOLUTION_M, "m/px")
+    image_mask, hm = colour_heightmap(rgb, depth, intrinsics, resolution=resolution, seed=check_seed(seed))
     if not hm.mask.any():
         raise ValueError("the colour segmentation found no garment pixel")
     plan = plan_unfold(hm.height, hm.mask, resolution, **options)

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from pipelines.geometry import Intrinsics, backproject
-from pipelines.planes import Plane, check_points, fit_plane, largest_cluster, plane_frame, voxel_indices
+from pipelines.planes import Plane, check_direction, check_points, check_real, fit_plane, largest_cluster, plane_frame, voxel_indices
 
 #: 3D variant (the authors' code).
 RANSAC_VOXEL = 0.01
@@ -35,6 +35,9 @@ CLUSTER_MIN_POINTS = 100
 #: Points below this height (m) are the table, also off the RANSAC sample (voxel centres sit
 #: up to half a voxel off the surface).
 TABLE_CUT = 0.004
+#: A height map is refused above this many cells (~100 MB of float64 z-buffer; a 1 m garment at
+#: the default 5 mm/px needs 4e4): a tiny resolution or a far outlier would ask for terabytes.
+MAX_MAP_CELLS = 20_000_000
 
 
 def check_rgb(rgb: np.ndarray) -> np.ndarray:
@@ -98,14 +101,18 @@ def height_map(
     """Bin table-frame garment points (N, 3) into a `HeightMap`: each cell keeps its highest
     point. ``bounds`` (x0, y0, x1, y1) m fixes the extent (default: the points' box plus
     ``pad`` cells)."""
-    if resolution <= 0:
-        raise ValueError(f"resolution must be > 0 m/px, got {resolution}")
+    resolution = check_real(resolution, "resolution", 0.0, np.inf, "m/px")
     if bounds is None:
         lo = points_table[:, :2].min(axis=0) - pad * resolution
         hi = points_table[:, :2].max(axis=0) + pad * resolution
     else:
         lo, hi = np.array(bounds[:2], float), np.array(bounds[2:], float)
-    w, h = (np.ceil((hi - lo) / resolution).astype(int) + 1).tolist()
+    w, h = (np.ceil((hi - lo) / resolution) + 1).tolist()
+    if not (np.isfinite(w * h) and w * h <= MAX_MAP_CELLS):
+        raise ValueError(f"the height map at resolution={resolution:g} m/px would need {h:.3g} x {w:.3g} = {h * w:.3g} cells "
+                         f"(extent {np.round(hi - lo, 3).tolist()} m); at most {MAX_MAP_CELLS:.0e}: raise resolution "
+                         "(the thesis's is 0.005 m/px) or crop the cloud to the garment")  # fmt: skip
+    w, h = int(w), int(h)
     col = np.floor((points_table[:, 0] - lo[0]) / resolution).astype(np.int64)
     row = np.floor((points_table[:, 1] - lo[1]) / resolution).astype(np.int64)
     ok = (col >= 0) & (col < w) & (row >= 0) & (row < h)
@@ -162,7 +169,7 @@ def segment_cloud(
     """The 3D variant on an (N, 3) cloud in metres (any frame; ``up`` is the direction away
     from the table in that frame, default +z). Raises ValueError when no garment is found."""
     pts = check_points(points, min_points=CLUSTER_MIN_POINTS)
-    up = np.array([0, 0, 1.0]) if up is None else np.asarray(up, float)
+    up = np.array([0, 0, 1.0]) if up is None else check_direction(up, "up")
     plane = table_plane(pts, up, seed)
     d = plane.distance(pts)
     table = np.abs(d) <= max(RANSAC_THRESHOLD, TABLE_CUT)
