@@ -197,6 +197,17 @@ def attribute(lines: list[tuple[int, dict]], manifest: dict) -> list[dict]:
     return out
 
 
+def machines(manifest: dict, rev: str) -> dict:
+    """A spot rerun's machine beside the one(s) that made revision ``rev``'s rows (from the
+    manifest's runs): ``environment`` (this process's), ``rows_environment`` and
+    ``same_environment``. A cloth's motion amplifies last-bit differences of another CPU or
+    library build, so a rerun on another machine can differ with the code unchanged."""
+    here = environment()
+    theirs = [r["environment"] for r in manifest.get("runs", []) if r.get("revision") == rev and r.get("environment")]
+    return {"environment": here, "rows_environment": theirs[0] if theirs else None,
+            "same_environment": bool(theirs) and all(e == here for e in theirs)}  # fmt: skip
+
+
 def provenance(folder: Path) -> dict:
     """What made the rows of report ``folder``: rows per code revision and per row config (the
     last row of each line's position counted; see `attribute`), the manifest's row count
@@ -386,7 +397,8 @@ class TrialLog:
             for rev, s in todo:
                 k = spec_key(s)
                 diff, _ = differences(without_timing(self.done[k]), without_timing(got[k]))
-                v = by_rev.setdefault(rev, {"revision": rev, "rerun_at": self.revision, "keys": [], "identical": True, "differences": []})
+                v = by_rev.setdefault(rev, {"revision": rev, "rerun_at": self.revision, "keys": [], "identical": True, "differences": [],
+                                            **machines(self.manifest, rev)})  # fmt: skip
                 v["keys"].append(k)
                 v["identical"] &= not diff
                 v["differences"] += [f"{k}: {d}" for d in diff[:5]]

@@ -75,6 +75,17 @@ def summary_section(items: list[dict]) -> tuple[str, str]:
                        f"<tbody>{''.join(f'<tr>{r}</tr>' for r in headline_cells(items))}</tbody></table>")  # fmt: skip
 
 
+def machine_note(v: dict) -> str:
+    """How a spot rerun's machine compares with the rows' (`evaluation.harness.machines`)."""
+    here, theirs = v.get("environment"), v.get("rows_environment")
+    if not here or not theirs:
+        return ""
+    if v.get("same_environment"):
+        return " on the rows' machine and libraries"
+    parts = [f"{k} {theirs.get(k)} -> {here.get(k)}" for k in sorted(set(here) | set(theirs)) if here.get(k) != theirs.get(k)]
+    return f" on another machine ({', '.join(parts)}: a difference may be the machine's, not the code's)"
+
+
 def provenance_section(prov: dict) -> tuple[str, str]:
     """Which code revision made how many of the trial rows, and whether a spot rerun under a
     later revision gave the same rows (`evaluation.harness.provenance`)."""
@@ -85,7 +96,7 @@ def provenance_section(prov: dict) -> tuple[str, str]:
     rows = []
     for rev, n in prov["revisions"].items():
         verdicts = "; ".join(
-            f"{'identical' if v['identical'] else 'differs'} under {v['rerun_at']} ({', '.join(v['keys'])}"
+            f"{'identical' if v['identical'] else 'differs'} under {v['rerun_at']}{machine_note(v)} ({', '.join(v['keys'])}"
             + (f": {'; '.join(v['differences'][:3])}" if v["differences"] else "") + ")"
             for v in spots.get(rev, [])
         )  # fmt: skip

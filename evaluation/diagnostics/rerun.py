@@ -105,7 +105,8 @@ def spot(folder: Path, n: int = 1, workers: int = 1) -> list[dict]:
     now, verdicts = h.revision(), []
     for rev, ks in picks.items():
         diffs = [f"{k}: {d}" for k in ks for d in differences(without_timing(rows[k]), without_timing(got[k]))[0]]
-        verdicts.append({"revision": rev, "rerun_at": now, "keys": ks, "identical": not diffs, "differences": diffs[:10]})
+        verdicts.append({"revision": rev, "rerun_at": now, "keys": ks, "identical": not diffs, "differences": diffs[:10],
+                         **h.machines(manifest, rev)})  # fmt: skip
     kept = [v for v in manifest.get("spot_reruns", []) if (v["revision"], v["rerun_at"]) not in {(x["revision"], now) for x in verdicts}]
     manifest["spot_reruns"] = kept + verdicts
     h.write_json_atomic(folder / MANIFEST, manifest)
