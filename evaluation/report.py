@@ -79,11 +79,12 @@ def machine_note(v: dict) -> str:
     """How a spot rerun's machine compares with the rows' (`evaluation.harness.machines`)."""
     here, theirs = v.get("environment"), v.get("rows_environment")
     if not here or not theirs:
-        return ""
+        return ", with the report's later row config" if v.get("same_row_config") is False else ""
     if v.get("same_environment"):
         return " on the rows' machine and libraries"
     parts = [f"{k} {theirs.get(k)} -> {here.get(k)}" for k in sorted(set(here) | set(theirs)) if here.get(k) != theirs.get(k)]
-    return f" on another machine ({', '.join(parts)}: a difference may be the machine's, not the code's)"
+    note = f" on another machine ({', '.join(parts)}: a difference may be the machine's, not the code's)"
+    return note + (", with the report's later row config" if v.get("same_row_config") is False else "")
 
 
 def provenance_section(prov: dict) -> tuple[str, str]:

@@ -13,7 +13,8 @@ lacks (it predates the field) is listed apart. Exit status 0 when identical, 1 o
 ``--spot N`` reruns the first N rows (in file order) of every code revision that made rows of
 the report and records each revision's verdict in the report's ``manifest.json``
 (``spot_reruns``: the revision, the revision it was rerun under, the keys, identical or the
-differences), which the report page shows (`make report`). Tasks with trials: unfold, iron,
+differences, whether the rows' row config is the one ``run.json`` reruns them with, and the
+machine beside the rows'), which the report page shows (`make report`). Tasks with trials: unfold, iron,
 fold_control (a controller row needs its policy and FoldNet files where ``run.json`` says).
 """
 
@@ -29,9 +30,9 @@ from evaluation import harness as h
 from evaluation.harness import MANIFEST, RUN, TRIALS, differences, pool_map, read_json, without_timing
 
 
-def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict]]:
-    """(the task's ``row_key``, ``args(row)`` for its ``run_one``, ``run_one``, the rows by key)
-    of report ``folder``."""
+def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict], str]:
+    """(the task's ``row_key``, ``args(row)`` for its ``run_one``, ``run_one``, the rows by key,
+    the hash of the row config the reruns use: the report's ``run.json``'s) of report ``folder``."""
     run = read_json(folder / RUN)
     if not run:
         raise FileNotFoundError(f"{folder / RUN} is missing: not a report folder written by evaluate.py")
@@ -41,15 +42,16 @@ def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict]]
             cfg[key] = default
     task = run["task"]
     if task == "unfold":
-        from evaluation.unfold.config import check
+        from evaluation.unfold.config import check, row_config
         from evaluation.unfold.trials import TrialSpec, row_key, run_one
 
         scene, u = check(cfg), cfg.unfold
         rows = h.keyed(folder / TRIALS, h.read_lines(folder / TRIALS)[0], row_key)
         path, actions = u.get("path", "trapezoidal"), u.get("max_actions", 3)
-        return row_key, lambda r: (TrialSpec(**r["spec"]), scene, False, path, actions), run_one, rows
+        rc = h.config_hash(row_config(scene, path, actions))
+        return row_key, lambda r: (TrialSpec(**r["spec"]), scene, False, path, actions), run_one, rows, rc
     if task == "iron":
-        from evaluation.iron.config import check
+        from evaluation.iron.config import check, row_config
         from evaluation.iron.metrics import calibrate
         from evaluation.iron.trials import IronSpec, row_key, run_one
         from pipelines.iron.path import BAND
@@ -64,22 +66,23 @@ def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict]]
                 bands["calibrated"] = calibrate([x for x in rows.values() if x["spec"]["kind"] == "calibration"])["wild_voxel_band"]
             return (spec, scene, cfg.iron.max_iterations, controller, bands)
 
-        return row_key, iron_args, run_one, rows
+        return row_key, iron_args, run_one, rows, h.config_hash(row_config(scene, controller, cfg.iron.max_iterations))
     if task == "fold_control":
-        from evaluation.fold_control.config import check
+        from evaluation.fold_control.config import check, row_config
         from evaluation.fold_control.trials import Spec, row_key, run_one
 
         env = check(cfg)
         strip = OmegaConf.to_container(cfg.strip, resolve=True)
         rows = h.keyed(folder / TRIALS, h.read_lines(folder / TRIALS)[0], row_key)
         files = (cfg.policy, cfg.state, cfg.foldnet)
-        return row_key, lambda r: (Spec(r["method"], r["episode"], r["seed"]), strip, env, *files), run_one, rows
+        rc = h.config_hash(row_config(cfg, env))
+        return row_key, lambda r: (Spec(r["method"], r["episode"], r["seed"]), strip, env, *files), run_one, rows, rc
     raise ValueError(f"{folder}: only the unfold, iron and fold_control replays have trials to rerun, this report is task {task!r}")
 
 
 def rerun(folder: Path, key: str) -> tuple[dict, dict]:
     """(the committed row, the rerun row) of trial ``key`` of report ``folder``."""
-    _, args, fn, rows = runner(folder)
+    _, args, fn, rows, _ = runner(folder)
     if key not in rows:
         raise ValueError(f"{folder / TRIALS} has no trial {key!r}; keys look like {next(iter(rows), '?')!r}")
     (new,) = list(pool_map(fn, [args(rows[key])], 1))
@@ -91,22 +94,24 @@ def spot(folder: Path, n: int = 1, workers: int = 1) -> list[dict]:
     return the verdicts (one per revision) in its manifest's ``spot_reruns``."""
     if n < 1:
         raise ValueError(f"--spot must be >= 1 (rows per revision), got {n}")
-    key, args, fn, rows = runner(folder)
+    key, args, fn, rows, row_hash = runner(folder)
     lines, _ = h.read_lines(folder / TRIALS)
     manifest = read_json(folder / MANIFEST) or {"runs": []}
     last = {key(row): i for i, (_, row) in enumerate(lines)}
     picks: dict[str, list[str]] = {}
+    configs: dict[str, set[str]] = {}
     for i, ((_, row), p) in enumerate(zip(lines, h.attribute(lines, manifest))):
         k = key(row)
         if last[k] == i and len(picks.setdefault(p["revision"], [])) < n:  # a row not superseded later in the file
             picks[p["revision"]].append(k)
+            configs.setdefault(p["revision"], set()).add(p["row_config"])
     todo = [k for ks in picks.values() for k in ks]
     got = {key(r): r for r in pool_map(fn, [args(rows[k]) for k in todo], workers)}
     now, verdicts = h.revision(), []
     for rev, ks in picks.items():
         diffs = [f"{k}: {d}" for k in ks for d in differences(without_timing(rows[k]), without_timing(got[k]))[0]]
         verdicts.append({"revision": rev, "rerun_at": now, "keys": ks, "identical": not diffs, "differences": diffs[:10],
-                         **h.machines(manifest, rev)})  # fmt: skip
+                         "same_row_config": configs[rev] == {row_hash}, **h.machines(manifest, rev)})  # fmt: skip
     kept = [v for v in manifest.get("spot_reruns", []) if (v["revision"], v["rerun_at"]) not in {(x["revision"], now) for x in verdicts}]
     manifest["spot_reruns"] = kept + verdicts
     h.write_json_atomic(folder / MANIFEST, manifest)
