@@ -76,14 +76,14 @@ def summary_section(items: list[dict]) -> tuple[str, str]:
 
 
 def machine_note(v: dict) -> str:
-    """How a spot rerun's machine compares with the rows' (`evaluation.harness.machines`)."""
+    """How a spot rerun's machine and row config compare with the rows' (`evaluation.harness.machines`)."""
     here, theirs = v.get("environment"), v.get("rows_environment")
-    if not here or not theirs:
-        return ", with the report's later row config" if v.get("same_row_config") is False else ""
-    if v.get("same_environment"):
-        return " on the rows' machine and libraries"
-    parts = [f"{k} {theirs.get(k)} -> {here.get(k)}" for k in sorted(set(here) | set(theirs)) if here.get(k) != theirs.get(k)]
-    note = f" on another machine ({', '.join(parts)}: a difference may be the machine's, not the code's)"
+    note = ""
+    if here and theirs and v.get("same_environment"):
+        note = " on the rows' machine and libraries"
+    elif here and theirs:
+        parts = [f"{k} {theirs.get(k)} -> {here.get(k)}" for k in sorted(set(here) | set(theirs)) if here.get(k) != theirs.get(k)]
+        note = f" on another machine ({', '.join(parts)}: a difference may be the machine's, not the code's)"
     return note + (", with the report's later row config" if v.get("same_row_config") is False else "")
 
 
