@@ -111,6 +111,7 @@ def test_a_resumed_run_never_relabels_rows_it_did_not_make(tmp_path, monkeypatch
 
     (v,) = spot(out, 1)
     assert v["identical"] and v["revision"] == "0123abcd" and v["keys"] == [f"circular/0/{rows[0]['seed']}"]
+    assert v["same_environment"] and v["same_row_config"] and v["environment"]["cpu"]
     lines = (out / "trials.jsonl").read_text().splitlines()
     tampered = {**json.loads(lines[0]), "misalignment_m": 0.5}
     (out / "trials.jsonl").write_text("\n".join([json.dumps(tampered), *lines[1:]]) + "\n")

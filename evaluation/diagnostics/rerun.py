@@ -30,9 +30,10 @@ from evaluation import harness as h
 from evaluation.harness import MANIFEST, RUN, TRIALS, differences, pool_map, read_json, without_timing
 
 
-def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict], str]:
+def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict], str | None]:
     """(the task's ``row_key``, ``args(row)`` for its ``run_one``, ``run_one``, the rows by key,
-    the hash of the row config the reruns use: the report's ``run.json``'s) of report ``folder``."""
+    the hash of the row config the reruns use, the report's ``run.json``'s; None where a file it
+    hashes is missing) of report ``folder``."""
     run = read_json(folder / RUN)
     if not run:
         raise FileNotFoundError(f"{folder / RUN} is missing: not a report folder written by evaluate.py")
@@ -75,7 +76,10 @@ def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict],
         strip = OmegaConf.to_container(cfg.strip, resolve=True)
         rows = h.keyed(folder / TRIALS, h.read_lines(folder / TRIALS)[0], row_key)
         files = (cfg.policy, cfg.state, cfg.foldnet)
-        rc = h.config_hash(row_config(cfg, env))
+        try:
+            rc = h.config_hash(row_config(cfg, env))
+        except FileNotFoundError:  # a policy or FoldNet file not on this machine: the baselines' rows still rerun
+            rc = None
         return row_key, lambda r: (Spec(r["method"], r["episode"], r["seed"]), strip, env, *files), run_one, rows, rc
     raise ValueError(f"{folder}: only the unfold, iron and fold_control replays have trials to rerun, this report is task {task!r}")
 
@@ -111,7 +115,8 @@ def spot(folder: Path, n: int = 1, workers: int = 1) -> list[dict]:
     for rev, ks in picks.items():
         diffs = [f"{k}: {d}" for k in ks for d in differences(without_timing(rows[k]), without_timing(got[k]))[0]]
         verdicts.append({"revision": rev, "rerun_at": now, "keys": ks, "identical": not diffs, "differences": diffs[:10],
-                         "same_row_config": configs[rev] == {row_hash}, **h.machines(manifest, rev)})  # fmt: skip
+                         "same_row_config": None if row_hash is None else configs[rev] == {row_hash},
+                         **h.machines(manifest, rev)})  # fmt: skip
     kept = [v for v in manifest.get("spot_reruns", []) if (v["revision"], v["rerun_at"]) not in {(x["revision"], now) for x in verdicts}]
     manifest["spot_reruns"] = kept + verdicts
     h.write_json_atomic(folder / MANIFEST, manifest)
