@@ -47,7 +47,7 @@ def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict],
         from evaluation.unfold.trials import TrialSpec, row_key, run_one
 
         scene, u = check(cfg), cfg.unfold
-        rows = h.keyed(folder / TRIALS, h.read_lines(folder / TRIALS)[0], row_key)
+        rows = h.load_rows(folder / TRIALS, row_key)
         path, actions = u.get("path", "trapezoidal"), u.get("max_actions", 3)
         rc = h.config_hash(row_config(scene, path, actions))
         return row_key, lambda r: (TrialSpec(**r["spec"]), scene, False, path, actions), run_one, rows, rc
@@ -58,7 +58,7 @@ def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict],
         from pipelines.iron.path import BAND
 
         scene, controller = check(cfg)
-        rows = h.keyed(folder / TRIALS, h.read_lines(folder / TRIALS)[0], row_key)
+        rows = h.load_rows(folder / TRIALS, row_key)
 
         def iron_args(r: dict):
             spec = IronSpec(**r["spec"])
@@ -74,7 +74,7 @@ def runner(folder: Path) -> tuple[Callable, Callable, Callable, dict[str, dict],
 
         env = check(cfg)
         strip = OmegaConf.to_container(cfg.strip, resolve=True)
-        rows = h.keyed(folder / TRIALS, h.read_lines(folder / TRIALS)[0], row_key)
+        rows = h.load_rows(folder / TRIALS, row_key)
         files = (cfg.policy, cfg.state, cfg.foldnet)
         try:
             rc = h.config_hash(row_config(cfg, env))
