@@ -1,6 +1,6 @@
 """Benchmark of strip synthesis: where a frame's time goes, and frames/s end to end.
 
-    python bench/synth_strip.py [--frames 60] [--trajectories 4] [--skip-cli]
+    python bench/synth_strip.py [--frames 60] [--trajectories 4] [--skip-cli] [--engine mujoco|pybullet]
 
 1. Per frame, in-process, on the same scene and draws: CPU ms of one simulated frame, and of
    rendering it two ways: ours (one albedo pass of TinyRenderer without the segmentation
@@ -63,11 +63,11 @@ def baseline_render(world, pose, intr, fd, cfg, centre) -> np.ndarray:
     _, _, _, _, seg = pb.getCameraImage(
         intr.width, intr.height, viewMatrix=view, projectionMatrix=proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=c
     )
-    _ = np.asarray(seg) == world.strip
+    _ = np.asarray(seg) == getattr(world, "strip", getattr(world, "_strip_body", -1))
     return np.clip(acc, 0, 255).astype(np.uint8)
 
 
-def per_frame(frames: int, seed: int = 3) -> dict[str, float]:
+def per_frame(frames: int, seed: int = 3, engine: str = "mujoco") -> dict[str, float]:
     from hydra import compose, initialize_config_dir
 
     from synth.config import register
@@ -76,10 +76,10 @@ def per_frame(frames: int, seed: int = 3) -> dict[str, float]:
 
     register()
     with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
-        cfg = strip.plain(compose(config_name="synth", overrides=["dataset=strip"]).dataset)
+        cfg = strip.plain(compose(config_name="synth", overrides=["dataset=strip", f"dataset.cloth.engine={engine}"]).dataset)
     s = example_seed(seed, 1, 0)
     td = strip.sample_trajectory(cfg, 1, np.random.default_rng(s))
-    world = strip.StripWorld(cfg, td)
+    world = strip.make_world(cfg, td)
     t = {"sim": 0.0, "ours": 0.0, "baseline": 0.0}
     try:
         for f in range(1, frames + 1):
@@ -106,10 +106,11 @@ def per_frame(frames: int, seed: int = 3) -> dict[str, float]:
     return {k: 1e3 * v / frames for k, v in t.items()}
 
 
-def cli(trajectories: int, workers: int, out: Path) -> tuple[float, dict[str, float]]:
+def cli(trajectories: int, workers: int, out: Path, engine: str = "mujoco") -> tuple[float, dict[str, float]]:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     t0 = time.perf_counter()
-    cmd = [sys.executable, "-m", "synth", "dataset=strip", f"num_trajectories={trajectories}", "seed=11", f"out={out}"]
+    cmd = [sys.executable, "-m", "synth", "dataset=strip", f"dataset.cloth.engine={engine}", f"num_trajectories={trajectories}", "seed=11",
+           f"out={out}"]  # fmt: skip
     subprocess.run([*cmd, f"workers={workers}", "progress=false", "overwrite=true"], cwd=ROOT, env=env, check=True, capture_output=True)
     wall = time.perf_counter() - t0
     cpu: dict[str, float] = {}
@@ -124,9 +125,10 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=60, help="frames for the per-frame profile")
     ap.add_argument("--trajectories", type=int, default=4, help="trajectories for the end-to-end runs")
     ap.add_argument("--skip-cli", action="store_true")
+    ap.add_argument("--engine", choices=["mujoco", "pybullet"], default="mujoco", help="the strip's simulator")
     a = ap.parse_args()
-    ms = per_frame(a.frames)
-    print(f"per frame (CPU ms, {a.frames} frames, 224 x 224, 3 lights):")
+    ms = per_frame(a.frames, engine=a.engine)
+    print(f"per frame (CPU ms, {a.frames} frames, 224 x 224, 3 lights, engine {a.engine}):")
     print(f"  simulate {ms['sim']:.1f}")
     print(f"  render, ours (1 albedo pass + deferred point lights, mask from depth): {ms['ours']:.1f}")
     print(f"  render, baseline (3 lit passes + segmentation pass): {ms['baseline']:.1f}")
@@ -137,7 +139,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         rate = {}
         for w in (1, 2):
-            wall, cpu = cli(a.trajectories, w, Path(d) / f"w{w}.h5")
+            wall, cpu = cli(a.trajectories, w, Path(d) / f"w{w}.h5", a.engine)
             rate[w] = frames / wall
             split = ", ".join(f"{k} {1e3 * v / frames:.1f} ms" for k, v in cpu.items())
             print(f"workers={w}: {frames} frames in {wall:.1f} s wall = {rate[w]:.1f} frames/s (with start-up and merge)")

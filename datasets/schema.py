@@ -229,7 +229,7 @@ def validate_hanging(f: h5py.File, path: str | Path = "<file>", chunk: int = 256
 #: discrete ones are checked for finiteness only.
 PARAM_DISTS = {
     "strip": {
-        **{f"strip_{k}": f"cloth.{k}" for k in ("length", "width", "mass", "stiffness", "bending", "damping", "friction")},
+        **{f"strip_{k}": f"cloth.{k}" for k in ("length", "width", "mass", "stiffness", "bending", "damping", "friction", "young")},
         "table_friction": "table.friction",
         "place_y": "fold.place_y",
         **{f"path_{k}": f"fold.{k}" for k in ("height", "apex", "alpha", "beta", "height_ratio")},

@@ -181,11 +181,26 @@ class HangingConfig:
     checks: PhysicsChecks = field(default_factory=PhysicsChecks)
 
 
+#: the strip's simulators (`StripClothConfig.engine`)
+STRIP_ENGINES = ("mujoco", "pybullet")
+
+
 @dataclass
 class StripClothConfig:
-    """The cloth strip: ``length`` (along x) by ``width`` (m), mass-spring model on a coarse
-    ``sim_nodes`` grid (along, across) skinned to a ``visual_nodes`` grid whose middle row
-    holds the 241 label points (see `synth.scenes.strip`)."""
+    """The cloth strip: ``length`` (along x) by ``width`` (m), simulated by ``engine``:
+
+    - ``"mujoco"`` (the default, chosen by the strip bake-off, docs/fold.md): MuJoCo's flex
+      strip (`synth.scenes.strip_flex`) on a ``flex_nodes`` grid (along, across) of
+      inextensible edges, shell bending of Young's modulus ``young`` (Pa, drawn per strip) and
+      ``flex_thickness``, vertex contacts of ``flex_radius``; rendered by PyBullet's
+      TinyRenderer as the mesh of its vertices;
+    - ``"pybullet"``: PyBullet's mass-spring model on a coarse ``sim_nodes`` grid skinned to
+      the ``visual_nodes`` grid (`synth.scenes.strip.StripWorld`), with ``stiffness``,
+      ``bending``, ``damping`` and ``collision_margin``.
+
+    Either way the label is the middle row of the ``visual_nodes`` grid (241 points)."""
+
+    engine: str = "mujoco"
 
     length: Dist = _d(0.40, 0.05, 0.30, 0.50)  # m, along x
     width: Dist = _d(0.07, 0.015, 0.04, 0.10)  # m
@@ -198,6 +213,20 @@ class StripClothConfig:
     visual_nodes: list[int] = field(default_factory=lambda: [241, 3])  # skinned visual mesh; its middle row is the label
     collision_margin: float = 0.003  # m
     self_collision: bool = True  # without it the folded layers pass through each other
+    # -- engine="mujoco" (drawn last, after the path's parameters: the PyBullet strip's draws stay as they were)
+    # Pa: bending length (B / w)^(1/3) of 1.4-4.6 cm for the nominal strip (B = E t^3 / 12 (1 - nu^2),
+    # w its weight per area, 7 N/m^2), the span of woven fabrics
+    young: Dist = _d(2.0e6, 1.5e6, 2.0e5, 8.0e6)
+    flex_nodes: list[int] = field(default_factory=lambda: [81, 3])  # 80 segments of 5 mm along a 0.4 m strip
+    flex_radius: float = 0.0015  # m: vertex contact radius; the flat strip's mid-surface rests this high, a fold is 2 radii thick
+    flex_thickness: float = 0.001  # m, the shell's (bending rigidity only)
+    flex_poisson: float = 0.2
+    flex_damping: float = 1.0e-4  # s, Rayleigh damping of the bending
+    flex_iterations: int = 10  # constraint solver iterations per step (Newton's; it converges in 3 here)
+    # the edge constraints' solref damping ratio (time constant 2 dt): a soft equality lags about
+    # 2 zeta tau v per edge behind an end moved at v, which adds up along the strip (lifting the end
+    # at 0.15 m/s: 1.0 stretched the midline 6%, 0.2 1.5%, 0.1 1.1%)
+    flex_edge_damping_ratio: float = 0.1
 
 
 @dataclass
@@ -283,7 +312,8 @@ class StripSimConfig:
 class StripChecks:
     """Physics checks per frame; a failing trajectory is redrawn."""
 
-    max_stretch: float = 0.03  # relative change of the midline length
+    max_stretch: float = 0.03  # relative lengthening of the midline (a pull)
+    max_compression: float = 0.03  # relative shortening of the midline (a push that the strip does not buckle under)
     fixed_end_tolerance: float = 0.005  # m
     max_tracking_error: float = 0.002  # m, moving end vs its path
     max_coordinate: float = 2.0  # m
@@ -461,6 +491,19 @@ def _check_strip(ds: DictConfig) -> None:
         )
     if va != 241:
         raise ConfigError(f"dataset.cloth.visual_nodes[0] must be 241 (the published label has 241 points), got {va}")
+    if c.engine not in STRIP_ENGINES:
+        raise ConfigError(f"dataset.cloth.engine must be one of {STRIP_ENGINES}, got {c.engine!r}")
+    fa, fc = c.flex_nodes if len(c.flex_nodes) == 2 else (0, 0)
+    if fa < 2 or fc < 3 or fc % 2 == 0:
+        raise ConfigError(f"dataset.cloth.flex_nodes must be [along >= 2, across >= 3 and odd (a middle row)], got {list(c.flex_nodes)}")
+    for key in ("flex_radius", "flex_thickness", "flex_damping", "flex_iterations", "flex_edge_damping_ratio"):
+        if not c[key] > 0:
+            raise ConfigError(f"dataset.cloth.{key} must be > 0, got {c[key]}")
+    if not 0 <= c.flex_poisson < 0.5:
+        raise ConfigError(f"dataset.cloth.flex_poisson must lie in [0, 0.5), got {c.flex_poisson}")
+    if c.young.low is None or c.young.low <= 0 or c.young.mean <= 0:
+        got = OmegaConf.to_container(c.young)
+        raise ConfigError(f"dataset.cloth.young must be a Dist of positive Pa with a positive low bound, got {got}")
     for key, value in {
         "dataset.cloth.collision_margin": c.collision_margin,
         "dataset.camera.width": ds.camera.width,

@@ -58,6 +58,10 @@ class FlexConfig:
     # of the cloth's contacts: 1 is frictionless between layers; a pair takes the larger, so a
     # geom of condim 3 keeps its friction with the cloth
     condim: int = 1
+    # the edge equality constraints' solref (time constant, damping ratio); None: MuJoCo's
+    # default (0.02 s, soft: a strip held at both ends by its friction stretches by several
+    # per cent under it)
+    edge_solref: tuple[float, float] | None = None
 
 
 ENGINES = ("pybullet", "mujoco")
@@ -156,8 +160,9 @@ class FlexCloth:
         c = self.cfg
         pts = " ".join(f"{v:.9g}" for v in rest.ravel())
         el = " ".join(str(int(i)) for i in self.triangles.ravel())
+        edge = "" if c.edge_solref is None else f' solref="{c.edge_solref[0]:g} {c.edge_solref[1]:g}"'
         return f"""<flexcomp name="cloth" type="direct" dim="2" point="{pts}" element="{el}" radius="{c.radius:g}" mass="{self.mass:.9g}">
-      <edge equality="true"/>
+      <edge equality="true"{edge}/>
       <elasticity young="{c.young:g}" poisson="{c.poisson:g}" thickness="{c.thickness:g}" elastic2d="bend" damping="{c.damping:g}"/>
       {contact}
     </flexcomp>"""

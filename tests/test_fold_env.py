@@ -42,7 +42,7 @@ def test_a_short_episode_reads_the_fixed_end_force_and_is_the_same_in_another_pr
     for _ in range(16):
         sim.step(math.pi / 2)  # straight up 4 cm: lifts the strip, which pulls the fixed end towards +x
     assert sim.observe()["grip"][2] == pytest.approx(16 * SHORT.step_m)
-    assert sim.world.fixed_end_force()[0] < -0.05 and sim.fx_max > 0.05
+    assert sim.world.fixed_end_force()[0] < -0.02 and sim.fx_max > 0.02  # MuJoCo strip: -0.039 N
     sim.world.close()
     up = functools.partial(_constant, math.pi / 2)
     here = run_episode(cfg, SHORT, 0, 3, up(cfg, SHORT, 0, 3))
@@ -93,15 +93,16 @@ def test_the_environment_measures_the_first_contact_and_the_controller_ends_the_
 @pytest.mark.slow
 def test_the_circular_path_folds_the_strip_with_contact(strip_cfg):
     ep = run_isolated(strip_cfg, FoldEnvConfig(), [(0, 11)], functools.partial(baseline, "circular"))[0]
-    assert ep.failure is None and ep.contact and abs(ep.misalignment_m) < 0.05
+    assert ep.failure is None and ep.contact and -0.1 < ep.misalignment_m < 0  # fig. 6.3: the circular path over-extends
     assert ep.reward == pytest.approx(-abs(ep.misalignment_m) - 0.01 * ep.fx_mean_abs_n)
 
 
 def test_a_strip_unstable_at_rest_is_redrawn_and_none_stable_is_an_error():
     from synth.world import PhysicsFailure
 
-    stiff = plain(compose_synth(["dataset=strip", "dataset.cloth.stiffness.mean=3000", "dataset.cloth.stiffness.low=2900",
-                                 "dataset.cloth.stiffness.high=3100", "dataset.checks.max_attempts=2"]).dataset)  # fmt: skip
+    stiff = plain(compose_synth(["dataset=strip", "dataset.cloth.engine=pybullet", "dataset.cloth.stiffness.mean=3000",
+                                 "dataset.cloth.stiffness.low=2900", "dataset.cloth.stiffness.high=3100",
+                                 "dataset.checks.max_attempts=2"]).dataset)  # fmt: skip
     with pytest.raises(PhysicsFailure, match="no stable strip in 2 draws"):
         FoldingEnv(stiff, SHORT, 0, 5)
     ep = run_episode(stiff, SHORT, 0, 5, lambda obs: 0.0)

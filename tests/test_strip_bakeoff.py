@@ -1,7 +1,8 @@
-"""The strip bake-off's probes (`evaluation.diagnostics.strip_bakeoff`) on one training strip."""
+"""The strip bake-off's probes (`evaluation.diagnostics.strip_bakeoff`) on training strips."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -20,15 +21,43 @@ def test_the_four_paths_start_at_the_grasp_and_end_above_the_fixed_end():
         sb.polyline("spiral", 0.4, params, 0.006)
 
 
-def test_the_probes_run_on_a_training_strip_and_refuse_evaluation_seeds():
-    res = sb.run(strips=1, seed=3, workers=2)
-    paths = [r for r in res["rows"] if r["probe"] == "path"]
-    assert [r["path"] for r in paths] == list(sb.PATHS) and all(r["seed"] == 3 for r in res["rows"])
+def test_the_crease_of_a_drawn_fold():
+    # lower layer on z = 0 from 0 to 0.2 m, a half circle of radius 2 mm, the upper layer at 4 mm back to 0.05 m
+    lower = np.c_[np.linspace(0, 0.2, 101), np.zeros(101), np.zeros(101)]
+    a = np.linspace(-np.pi / 2, np.pi / 2, 21)[1:-1]
+    bend = np.c_[0.2 + 0.002 * np.cos(a), np.zeros(19), 0.002 + 0.002 * np.sin(a)]
+    upper = np.c_[np.linspace(0.2, 0.05, 76), np.zeros(76), np.full(76, 0.004)]
+    loop, gap = sb.crease(np.r_[lower, bend, upper])
+    assert loop == pytest.approx(0.004) and gap == pytest.approx(0.004)
+
+
+def test_the_flex_strip_shows_fig_6_3_on_a_training_strip_buckles_and_repeats_itself_and_evaluation_seeds_are_refused():
+    res = sb.run("mujoco", strips=1, seed=3, workers=2, trajectory=False, paths=("triangular", "circular"))
+    paths = [r for r in res["rows"] if r["probe"] == "path" and not r["repeat"]]
+    assert [r["path"] for r in paths] == ["triangular", "circular"] and all(r["seed"] == 3 for r in res["rows"])
     assert len({r["strip_length_m"] for r in paths}) == 1  # the same strip under every path
     for r in paths:
-        assert r["contact"] is False or math.isfinite(r["d_first_contact_m"])
-    (push,) = [r for r in res["rows"] if r["probe"] == "push"]
-    assert 0 <= push["peak_compression"] < 0.2 and push["peak_height_m"] >= 0
-    assert set(res["summary"]) == {*sb.PATHS, "push"}
+        assert r["contact"] and math.isfinite(r["d_first_contact_m"]) and r["failure"] is None, r
+        assert 0.002 < r["layer_gap_m"] < 0.006 and r["simulated_s"] > 3
+    s = res["summary"]
+    assert s["paths"]["triangular"]["short_share"] == 1 and s["paths"]["circular"]["over_share"] == 1  # fig. 6.3
+    assert s["buckles_under_push"] and s["push"]["peak_compression_max"] < 0.03 and s["deterministic"]
+    assert s["shows_fig_6_3"] and s["label_segments"] == 80
+    json.dumps(res)
     with pytest.raises(ValueError, match="training range"):
-        sb.run(strips=2, seed=999_999)
+        sb.run("mujoco", strips=2, seed=999_999)
+    with pytest.raises(ValueError, match="candidate"):
+        sb.run("bullet", strips=1)
+    with pytest.raises(ValueError, match="paths"):
+        sb.run("mujoco", strips=1, paths=("zigzag",))
+
+
+@pytest.mark.slow
+def test_the_probes_on_two_strips_of_each_candidate_and_the_report(tmp_path):
+    for c in sb.CANDIDATES:
+        res = sb.run(c, strips=2, seed=5, workers=2)
+        assert res["summary"]["deterministic"] and res["summary"]["trajectory"]["frames"] == 251
+        (tmp_path / f"{c}.json").write_text(json.dumps(res))
+    m = sb.build(tmp_path, {"task": sb.TASK, "config": {"name": sb.TASK}})
+    assert set(m["candidates"]) == set(sb.CANDIDATES) and (tmp_path / "tables.md").exists() and (tmp_path / "folds.png").exists()
+    assert m["candidates"]["mujoco"]["summary"]["shows_fig_6_3"]

@@ -47,7 +47,7 @@ import numpy as np
 
 from pipelines import paths
 from pipelines.fold import layer_misalignment, motion_angle, motion_direction, self_contact
-from synth.scenes.strip import TABLE_DEPTH, StripWorld, TrajectoryDraw, background_pictures, render_frame, sample_trajectory
+from synth.scenes.strip import TrajectoryDraw, background_pictures, check_length, make_world, render_frame, sample_trajectory
 from synth.world import PhysicsFailure
 
 
@@ -58,7 +58,9 @@ class FoldEnvConfig:
 
     step_m: float = 0.0025  # gripper motion per control step (one 60 Hz frame): 0.15 m/s, the dataset's paths' speed
     max_steps: int = 480  # N_max: control steps without contact before the episode times out (8 s)
-    contact_gap_m: float = 0.006  # midline points closer than this touch (twice the cloth's 3 mm margin)
+    # midline points closer than this touch: the default strip's (`synth.scenes.strip.contact_gap`:
+    # MuJoCo's two 1.5 mm radii + 2 mm; PyBullet's strip: 0.006, two 3 mm margins)
+    contact_gap_m: float = 0.005
     # ... if more than this share of the strip's length apart along it: the flap meeting the lower
     # layer, not neighbours, the crease, or a buckle of the lower layer near the fixed end
     contact_min_arc_ratio: float = 0.3
@@ -154,7 +156,7 @@ class FoldingEnv:
         self.length = float(td.params["strip_length"])
         pick = np.array([self.length, 0.0, 0.0])
         self.td = TrajectoryDraw(td.path_type, td.params, pick[None])  # the path is the controller's
-        self.world = StripWorld(self.cfg, self.td, hold_fixed_end=True)
+        self.world = make_world(self.cfg, self.td, hold_fixed_end=True)
         self.grip = pick.copy()
         self.steps = 0
         self.contact: tuple[int, int] | None = None
@@ -179,6 +181,7 @@ class FoldingEnv:
 
     def _frame(self, target: np.ndarray) -> None:
         err = self.world.advance(self.grip, target)
+        self.frames = getattr(self, "frames", 0) + 1  # simulated frames (of the strip scene's rate), the strips redrawn included
         self.grip = target
         nodes = self.world.sim_nodes()
         ch = self.cfg.checks
@@ -187,9 +190,7 @@ class FoldingEnv:
         if float(np.abs(nodes).max()) > ch.max_coordinate:
             raise PhysicsFailure("explosion", f"|coordinate| > {ch.max_coordinate} m after {self.steps} steps")
         mid = nodes[self.world.sim_mid]
-        stretch = paths.length(mid) / self.length - 1.0
-        if abs(stretch) > ch.max_stretch:
-            raise PhysicsFailure("stretch", f"midline length changed by {stretch:+.1%} after {self.steps} steps")
+        check_length(paths.length(mid) / self.length - 1.0, ch, f"after {self.steps} steps")
         if err > ch.max_tracking_error:
             raise PhysicsFailure("tracking", f"gripper {err * 1e3:.1f} mm off its target after {self.steps} steps")
         fixed = float(np.linalg.norm(nodes[self.world.fixed] - self.world.rest[self.world.fixed], axis=1).max())
@@ -200,7 +201,7 @@ class FoldingEnv:
             c = self_contact(mid, self.env.contact_gap_m, self.env.contact_min_arc_ratio * self.length)
             if c is not None:
                 self.contact, self.d_contact, self.contact_step = c, layer_misalignment(mid, c), self.steps
-        self.lifted |= nodes[:, 2] > 1.5 * self.cfg.cloth.collision_margin - TABLE_DEPTH
+        self.lifted |= nodes[:, 2] > 1.5 * self.world.thickness - self.world.table_depth
         resting = ~self.lifted
         if resting.any():
             self.slip = max(self.slip, float(np.linalg.norm((nodes - self.world.rest)[resting, :2], axis=1).max()))

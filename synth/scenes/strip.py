@@ -35,23 +35,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from datasets.schema import STRIP_SCHEMA_VERSION, Field, strip_fields, validate_strip
 from pipelines import paths
-from pipelines.geometry import (
-    TINY_RENDERER_ROW_SHIFT,
-    Intrinsics,
-    backproject,
-    linearize_depth,
-    look_at_pose,
-    opengl_projection_matrix,
-    opengl_view_matrix,
-)
+from pipelines.geometry import Intrinsics, backproject, look_at_pose
 from synth import appearance
 from synth.randomization import draw
+from synth.scenes.strip_flex import CONTACT_SLACK, FlexStripWorld
+from synth.scenes.strip_mesh import apply_texture, camera_image, strip_grid, write_obj
 from synth.world import PhysicsFailure, World
 from synth.writer import Item
 
@@ -75,6 +68,7 @@ TRAJECTORY_PARAMS = (
     "path_height_ratio",
     "path_waypoints",
     "path_length",
+    "strip_young",
 )
 #: Per-frame visual randomisation.
 FRAME_PARAMS = (
@@ -97,10 +91,11 @@ PARAM_UNITS = {
     "strip_length": "m",
     "strip_width": "m",
     "strip_mass": "kg",
-    "strip_stiffness": "springElasticStiffness",
-    "strip_bending": "springBendingStiffness",
-    "strip_damping": "springDampingStiffness",
-    "strip_friction": "frictionCoeff",
+    "strip_stiffness": "springElasticStiffness (engine pybullet; drawn, unused under mujoco)",
+    "strip_bending": "springBendingStiffness (engine pybullet; drawn, unused under mujoco)",
+    "strip_damping": "springDampingStiffness (engine pybullet; drawn, unused under mujoco)",
+    "strip_young": "Pa, the flex shell's Young's modulus (engine mujoco; drawn, unused under pybullet)",
+    "strip_friction": "frictionCoeff (pybullet: x the table's lateralFriction; mujoco: the larger of the two)",
     "table_friction": "lateralFriction",
     "place_x": "m, strip frame",
     "place_y": "m, strip frame",
@@ -200,6 +195,7 @@ def sample_trajectory(cfg: DictConfig, index: int, rng: np.random.Generator) -> 
     else:
         poly = paths.polygonal(pick, place, int(p["path_waypoints"]), p["path_height_ratio"], jitter)
     p["path_length"] = paths.length(poly)
+    p["strip_young"] = draw(c.young, rng, True)  # last: the PyBullet strip's draws stay as they were
     return TrajectoryDraw(kind, p, paths.resample(poly, cfg.sim.move_frames + 1))
 
 
@@ -277,38 +273,6 @@ def frame_intrinsics(cfg: DictConfig, fov_deg: float) -> Intrinsics:
 def spherical(centre: np.ndarray, distance: float, elevation_deg: float, azimuth_deg: float) -> np.ndarray:
     el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
     return centre + distance * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-
-
-# ---------------------------------------------------------------------------------------
-# Meshes
-
-
-def strip_grid(nodes: tuple[int, int], length: float, width: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vertices (n_along * n_across, 3) (row-major across: k = j * n_along + i, at x_i along,
-    y_j across, z = 0), texture coordinates (same rows, 2) and triangles (M, 3), zero-based."""
-    na, nc = nodes
-    xs = np.linspace(0.0, length, na)
-    ys = np.linspace(-width / 2, width / 2, nc)
-    yy, xx = np.meshgrid(ys, xs, indexing="ij")
-    verts = np.c_[xx.ravel(), yy.ravel(), np.zeros(na * nc)]
-    vv, uu = np.meshgrid(np.linspace(0, 1, nc), np.linspace(0, 1, na), indexing="ij")
-    uv = np.c_[uu.ravel(), vv.ravel()]
-    faces = []
-    for j in range(nc - 1):
-        for i in range(na - 1):
-            a = j * na + i
-            faces += [(a, a + 1, a + na + 1), (a, a + na + 1, a + na)]
-    return verts, uv, np.array(faces)
-
-
-def write_obj(path: Path, verts: np.ndarray, uv: np.ndarray | None, faces: np.ndarray) -> None:
-    lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in verts]
-    if uv is not None:
-        lines += [f"vt {u:.9f} {v:.9f}" for u, v in uv]
-        lines += [f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}" for a, b, c in faces]
-    else:
-        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
-    path.write_text("\n".join(lines) + "\n")
 
 
 # ---------------------------------------------------------------------------------------
@@ -390,6 +354,8 @@ class StripWorld(World):
         for k in moving:
             pb.createSoftBodyAnchor(self.strip, int(k), self.grip, -1, physicsClientId=c)
         self.grip_offset = grip - td.path[0]
+        self.thickness = margin  # how high the flat strip rests above the table (m)
+        self.table_depth = TABLE_DEPTH  # the table top's depth below the strip frame's z = 0 (m)
 
         # visual corners -> visual vertices (corner order = the OBJ's face order, checked)
         van, vcn = cfg.cloth.visual_nodes
@@ -438,35 +404,36 @@ class StripWorld(World):
             pb.stepSimulation(physicsClientId=self.cid)
         return float(np.linalg.norm(self.grip_position() - (end + self.grip_offset)))
 
-    def render(self, pose: np.ndarray, intr: Intrinsics, fd: FrameDraw) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render(self, pose: np.ndarray, intr: Intrinsics, fd: FrameDraw) -> tuple[np.ndarray, np.ndarray]:
         """Albedo (H, W, 3) uint8 and z-depth (H, W) m of one frame (far where nothing is seen)."""
-        pb, c = self.pb, self.cid
         for body, tex, name in ((self.strip, fd.strip_texture, "s"), (self.table, fd.table_texture, "t")):
-            f = self.tmp / f"{name}{len(self._textures)}.bmp"
-            cv2.imwrite(str(f), cv2.cvtColor(tex, cv2.COLOR_RGB2BGR))
-            t = pb.loadTexture(str(f), physicsClientId=c)
-            f.unlink()
-            self._textures.append(t)
-            pb.changeVisualShape(body, -1, textureUniqueId=t, rgbaColor=[1, 1, 1, 1], physicsClientId=c)
+            apply_texture(self, body, tex, f"{name}{len(self._textures)}")
+            self._textures.append(name)
         cam = self.cfg.camera
-        _, _, rgba, buf, _ = pb.getCameraImage(
-            intr.width,
-            intr.height,
-            viewMatrix=opengl_view_matrix(pose).T.ravel().tolist(),
-            projectionMatrix=opengl_projection_matrix(intr, cam.near, cam.far, TINY_RENDERER_ROW_SHIFT).T.ravel().tolist(),
-            renderer=pb.ER_TINY_RENDERER,
-            lightAmbientCoeff=1.0,
-            lightDiffuseCoeff=0.0,
-            lightSpecularCoeff=0.0,
-            shadow=0,
-            flags=pb.ER_NO_SEGMENTATION_MASK,  # a second raster pass; the mask comes from depth
-            physicsClientId=c,
-        )
-        h, w = intr.height, intr.width
-        albedo = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3]
-        depth = linearize_depth(np.asarray(buf, np.float64).reshape(h, w), cam.near, cam.far)
-        return albedo, depth
+        return camera_image(self, pose, intr, cam.near, cam.far)
 
+
+def contact_gap(cloth) -> float:
+    """m: how close the midline points of two layers of strip model ``cloth`` (the scene's
+    ``cloth`` node) come when they touch, plus a margin: MuJoCo's flex, two vertex radii plus
+    `CONTACT_SLACK` (a layer lies unevenly over its segments); PyBullet's, two collision
+    margins. The folding environment's ``contact_gap_m`` for that model."""
+    if cloth.engine == "mujoco":
+        return 2 * float(cloth.flex_radius) + CONTACT_SLACK
+    return 2 * float(cloth.collision_margin)
+
+
+def make_world(cfg, td: TrajectoryDraw, hold_fixed_end: bool = False) -> StripWorld | FlexStripWorld:
+    """The strip scene's world for ``cfg.cloth.engine``: `FlexStripWorld` (``"mujoco"``) or
+    `StripWorld` (``"pybullet"``). Both offer ``advance``, ``sim_nodes``, ``midline``,
+    ``fixed_end_force``, ``render``, ``close`` and ``rest``, ``fixed``, ``sim_mid``,
+    ``thickness``, ``table_depth``."""
+    engine = cfg.cloth.engine
+    if engine == "mujoco":
+        return FlexStripWorld(cfg, td, hold_fixed_end)
+    if engine == "pybullet":
+        return StripWorld(cfg, td, hold_fixed_end)
+    raise ValueError(f"cloth.engine must be 'mujoco' or 'pybullet', got {engine!r}")
 
 
 def _masked_normals(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -496,12 +463,14 @@ def _masked_normals(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
 STRIP_HEIGHT_THRESHOLD = 0.0004
 
 
-def compose(cfg, world: StripWorld, pose: np.ndarray, intr: Intrinsics, fd: FrameDraw, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def compose(
+    cfg, world: StripWorld | FlexStripWorld, pose: np.ndarray, intr: Intrinsics, fd: FrameDraw, centre: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The frame's RGB (H, W, 3) uint8 and strip mask (H, W) uint8."""
     albedo, depth = world.render(pose, intr, fd)
     pts = (backproject(depth, intr).astype(np.float32) @ pose[:3, :3].T.astype(np.float32)) + pose[:3, 3].astype(np.float32)
     seen = depth < 0.999 * cfg.camera.far
-    strip = seen & (pts[..., 2] > STRIP_HEIGHT_THRESHOLD - TABLE_DEPTH)
+    strip = seen & (pts[..., 2] > STRIP_HEIGHT_THRESHOLD - world.table_depth)
     table = seen & ~strip
     p, li = fd.params, cfg.lights
     lit = strip | table if not p["table_hidden"] else strip
@@ -517,7 +486,7 @@ def compose(cfg, world: StripWorld, pose: np.ndarray, intr: Intrinsics, fd: Fram
     return rgb, strip.astype(np.uint8)
 
 
-def render_frame(cfg, world: StripWorld, td: TrajectoryDraw, seed: int, frame: int, backgrounds: list, mid: np.ndarray):
+def render_frame(cfg, world: StripWorld | FlexStripWorld, td: TrajectoryDraw, seed: int, frame: int, backgrounds: list, mid: np.ndarray):
     """Frame ``frame``'s randomised view of the strip whose midline is ``mid`` (241, 3) m:
     (`FrameDraw`, strip_from_camera pose (4, 4), `Intrinsics`, RGB (H, W, 3) uint8, mask (H, W)
     uint8). The camera aims at the midline's bounding-box centre plus the drawn offset."""
@@ -569,6 +538,17 @@ def _layer_checks(mid: np.ndarray, half_width: float, skip: int = 4) -> tuple[fl
     return gap, int(np.sum(hit & (dy < half_width)))
 
 
+def check_length(stretch: float, checks, where: str) -> None:
+    """`PhysicsFailure` "stretch" when the midline is longer than its rest length by more
+    than ``checks.max_stretch`` (a pull), "compression" when shorter by more than
+    ``checks.max_compression`` (a push the strip did not buckle under); ``stretch`` is the
+    relative change of its length."""
+    if stretch > checks.max_stretch:
+        raise PhysicsFailure("stretch", f"midline length changed by {stretch:+.1%} {where}")
+    if -stretch > checks.max_compression:
+        raise PhysicsFailure("compression", f"midline length changed by {stretch:+.1%} {where}")
+
+
 @dataclass
 class StripResult:
     rgb: np.ndarray  # (F, H, W, 3) uint8
@@ -594,9 +574,8 @@ def simulate(cfg: DictConfig, td: TrajectoryDraw, seed: int, backgrounds: list[P
     diag = {k: np.empty(F, np.float32) for k in DIAGNOSTIC_NAMES}
     cpu = {"setup": 0.0, "sim": 0.0, "render": 0.0}
     t0 = time.process_time()
-    world = StripWorld(cfg, td)
+    world = make_world(cfg, td)
     rest_len = td.params["strip_length"]
-    margin = cfg.cloth.collision_margin
     lifted = np.zeros(len(world.rest), bool)  # nodes that have left the table so far
     try:
         cpu["setup"] = time.process_time() - t0
@@ -615,8 +594,7 @@ def simulate(cfg: DictConfig, td: TrajectoryDraw, seed: int, backgrounds: list[P
                 raise PhysicsFailure("explosion", f"|coordinate| {big:.3g} m at frame {f}")
             mid_sim = nodes[world.sim_mid]
             stretch = paths.length(mid_sim) / rest_len - 1.0
-            if abs(stretch) > ch.max_stretch:
-                raise PhysicsFailure("stretch", f"midline length changed by {stretch:+.1%} at frame {f}")
+            check_length(stretch, ch, f"at frame {f}")
             fixed = float(np.linalg.norm(nodes[world.fixed] - world.rest[world.fixed], axis=1).max())
             if fixed > ch.fixed_end_tolerance:
                 raise PhysicsFailure("fixed_end", f"fixed end moved {fixed * 1e3:.1f} mm at frame {f}")
@@ -625,7 +603,7 @@ def simulate(cfg: DictConfig, td: TrajectoryDraw, seed: int, backgrounds: list[P
             gap, crossings = _layer_checks(mid_sim, td.params["strip_width"] / 2)
             if crossings:
                 raise PhysicsFailure("interpenetration", f"{crossings} midline segment pairs cross at frame {f}")
-            lifted |= nodes[:, 2] > 1.5 * margin - TABLE_DEPTH
+            lifted |= nodes[:, 2] > 1.5 * world.thickness - world.table_depth
             resting = ~lifted
             slip = float(np.linalg.norm((nodes - world.rest)[resting, :2], axis=1).max()) if resting.any() else 0.0
             mid = world.midline()
