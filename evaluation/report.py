@@ -178,7 +178,8 @@ def setup_section(run: dict, facts: list[tuple[str, str]] | None = None) -> tupl
 
 
 TASK_MODULES = {"hang": "evaluation.hang.report", "unfold": "evaluation.unfold.report", "iron": "evaluation.iron.report",
-                "fold": "evaluation.fold.report", "fold_control": "evaluation.fold_control.report"}
+                "fold": "evaluation.fold.report", "fold_control": "evaluation.fold_control.report",
+                "strip_bakeoff": "evaluation.diagnostics.strip_bakeoff"}
 
 
 def rebuild(folder: Path) -> dict:

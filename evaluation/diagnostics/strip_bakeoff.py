@@ -470,8 +470,9 @@ def main(argv: list[str] | None = None) -> int:
 
     cmd = command_line().replace("python strip_bakeoff.py", "python -m evaluation.diagnostics.strip_bakeoff")
     a.out.mkdir(parents=True, exist_ok=True)
+    rev, env = revision(), environment()  # once: the code the workers import is the tree's at the start
     for c in a.candidates:
-        res = {"command": cmd, "revision": revision(), "environment": environment(), **run(c, a.strips, a.seed, a.workers, a.push)}
+        res = {"command": cmd, "revision": rev, "environment": env, **run(c, a.strips, a.seed, a.workers, a.push)}
         print(c, json.dumps(res["summary"], indent=1))
         write_json_atomic(a.out / f"{c}.json", res)
     run_info = write_run(a.out, TASK, {"name": TASK, "out": str(a.out), "candidates": {c: CANDIDATES[c][0] for c in CANDIDATES},
