@@ -31,7 +31,7 @@ def test_the_crease_of_a_drawn_fold():
     assert loop == pytest.approx(0.004) and gap == pytest.approx(0.004)
 
 
-def test_the_flex_strip_shows_fig_6_3_on_a_training_strip_buckles_and_repeats_itself_and_evaluation_seeds_are_refused():
+def test_the_flex_strip_shows_fig_6_3_on_a_training_strip_buckles_and_repeats_itself_and_evaluation_seeds_are_refused(tmp_path):
     res = sb.run("mujoco", strips=1, seed=3, workers=2, trajectory=False, paths=("triangular", "circular"))
     paths = [r for r in res["rows"] if r["probe"] == "path" and not r["repeat"]]
     assert [r["path"] for r in paths] == ["triangular", "circular"] and all(r["seed"] == 3 for r in res["rows"])
@@ -43,7 +43,10 @@ def test_the_flex_strip_shows_fig_6_3_on_a_training_strip_buckles_and_repeats_it
     assert s["paths"]["triangular"]["short_share"] == 1 and s["paths"]["circular"]["over_share"] == 1  # fig. 6.3
     assert s["buckles_under_push"] and s["push"]["peak_compression_max"] < 0.03 and s["deterministic"]
     assert s["shows_fig_6_3"] and s["label_segments"] == 80
-    json.dumps(res)
+    (tmp_path / "mujoco.json").write_text(json.dumps(res))
+    m = sb.build(tmp_path, {"task": sb.TASK, "config": {"name": sb.TASK}})
+    assert m["choice"] == "mujoco" and (tmp_path / "tables.md").exists() and (tmp_path / "folds.png").exists()
+    assert "| mujoco | circular | 1 of 1 |" in (tmp_path / "tables.md").read_text()
     with pytest.raises(ValueError, match="training range"):
         sb.run("mujoco", strips=2, seed=999_999)
     with pytest.raises(ValueError, match="candidate"):

@@ -365,22 +365,26 @@ def tables(results: dict) -> list:
     from evaluation.tables import Table
 
     cands = [c for c in CANDIDATES if c in results]
-    paths_t = Table("Fig. 6.3 on 20 training strips: signed layer misalignment d at first contact (mm; > 0 short, < 0 over)",
-                    ["candidate", "path", "contacts", "mean d", "median d", "d > 0", "d < 0", "d after the fold", "failures"])  # fmt: skip
+    n = max(r["strips"] for r in results.values())
+    cols = ["candidate", "path", "contacts", "mean d", "median d", "d > 0", "d < 0", "d after the fold", "failures"]
+    paths_t = Table(cols, title=f"Fig. 6.3 on {n} training strips: signed layer misalignment d at first contact (mm; > 0 short, < 0 over)",
+                    )  # fmt: skip
     for c in cands:
         for kind in PATHS:
-            p = results[c]["summary"]["paths"][kind]
+            p = results[c]["summary"]["paths"].get(kind)
+            if p is None:
+                continue
             fails = ", ".join(f"{k} {v}" for k, v in p["failures"].items()) or "none"
             paths_t.add([c, kind, f"{p['contacts']} of {p['strips']}", _f(p["d_mean_m"]), _f(p["d_median_m"]), _share(p["short_share"]),
                          _share(p["over_share"]), _f(p["d_after_mean_m"]), fails])  # fmt: skip
-    other = Table("Push, crease, resolution, determinism and cost",
-                  ["candidate", "push: peak compression (max)", "push: buckled", "push: failures", "crease loop (median, mm)",
+    other = Table(title="Push, crease, resolution, determinism and cost",
+                  columns=["candidate", "push: peak compression (max)", "push: buckled", "push: failures", "crease loop (median, mm)",
                    "layer gap (median, mm)", "label segments", "deterministic", "wall s per simulated s", "trajectory CPU s (sim + render)",
                    "fig. 6.3", "buckles at once"])  # fmt: skip
     for c in cands:
         s = results[c]["summary"]
         pu = s.get("push", {})
-        folds = [s["paths"][k] for k in ("triangular", "circular")]
+        folds = [s["paths"][k] for k in ("triangular", "circular") if k in s["paths"]]
         loop = _median([f["crease_loop_median_m"] for f in folds])
         gap = _median([f["layer_gap_median_m"] for f in folds])
         tr = s.get("trajectory", {})

@@ -17,6 +17,7 @@ def method_summary(rows: list[dict]) -> dict:
     d = np.array([abs(r["misalignment_m"]) for r in contact], float)
     out = {"episodes": n, "contact_rate": len(contact) / n if n else None,
            "failures": sum(1 for r in rows if r.get("failure")),
+           "failures_by_reason": {f: sum(r.get("failure") == f for r in rows) for f in sorted({r.get("failure") for r in rows} - {None})},
            "timeouts": sum(1 for r in rows if r.get("ended") == "timeout"),
            "misalignment_mean_m": float(d.mean()) if len(d) else None, "misalignment_std_m": float(d.std()) if len(d) else None,
            "misalignment_median_m": float(np.median(d)) if len(d) else None,

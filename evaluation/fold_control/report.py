@@ -37,11 +37,12 @@ def table(m: dict, state: str) -> Table:
         t.add([_name(meth, state), s["episodes"], _pct(s["contact_rate"]), _mm(s["misalignment_mean_m"]), _mm(s["misalignment_std_m"]),
                _mm(s["misalignment_median_m"]), _pct(s["within_5mm"]), _pct(s["within_10mm"]),
                "-" if s["fx_max_n"] is None else f"{s['fx_max_n']:.2f}", _mm(s["slip_mean_m"]), s.get("timeouts", "-"),
-               s["failures"]])  # fmt: skip
+               ", ".join(f"{k} {v}" for k, v in s.get("failures_by_reason", {}).items()) or s["failures"]])  # fmt: skip
     t.note = ("d: the lower branch's length from the first contact point to the fixed end minus the upper branch's from it to the "
               "moving end; > 0 the moving end falls short. Shares over all episodes (no contact is a miss). The same held-out "
               "strips for every method. Timeouts: first phases that the controller did not end within N_max steps; failures: "
-              "episodes that left the strip scene's physics checks (stretch, tracking, ...).")  # fmt: skip
+              "episodes that left the strip scene's physics checks, by reason (stretch: a pull lengthened the midline by more than 3%, "
+              "compression: a push shortened it by more than 3%, tracking, ...).")  # fmt: skip
     return t
 
 
