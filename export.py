@@ -9,7 +9,10 @@ fingerprint, the git revision). Both exports take the *preprocessed* input (B, 1
 
 FoldNet (recognised by its dense head): ``DIR/model.onnx`` (dynamic batch; input (B, 3, S, S)
 preprocessed RGB, output ``midline`` (B, 241, 3) metres, strip frame) and ``DIR/model.json``
-(the same card, with the initialisation the network was trained from).
+(the same card, with the initialisation the network was trained from: ``initialisation`` in words,
+``initialisation_source`` its fields (source; for HED the package, version, .h5 file, SHA-256,
+licences, references); ``preprocessing.convention`` the input convention, ``torchvision`` or
+``caffe_bgr``, with its channel order, mean and std).
 
 ``DIR`` is replaced as a whole (written beside it, then renamed into place), so it must be a
 new folder, an empty one, or a previous export of the same model (only the files an export
@@ -132,11 +135,12 @@ def _card_tail(ckpt: Path, meta: dict) -> dict:
 
 def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17) -> Path:
     """FoldNet -> ONNX + model.json, written to a temp dir beside ``out`` and renamed."""
-    from models.foldnet import IMAGENET_MEAN, IMAGENET_STD, NUM_POINTS
+    from models.foldnet import CONVENTIONS, NUM_POINTS
     from pipelines.fold import IMAGE_SHAPE, StripStateEstimator
 
     est = StripStateEstimator.from_checkpoint(ckpt)
     net, s = est.net.eval(), est.net.input_size
+    conv = CONVENTIONS[net.convention]
     with _staging(out, "FoldNet", ckpt) as tmp:
         torch.onnx.export(
             net, (torch.zeros(2, 3, s, s),), str(tmp / "model.onnx"), input_names=["input"], output_names=["midline"],
@@ -148,13 +152,15 @@ def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17) -> Path:
             "preprocessing": {
                 "from": {"shape": list(IMAGE_SHAPE), "dtype": "uint8", "meaning": "RGB frame of the strip scene's camera"},
                 "crop": "the centred square", "resize": {"to": [s, s], "mode": "bilinear", "antialias": True, "align_corners": False},
-                "scale": "x = (rgb / 255 - mean) / std, per channel (R, G, B)",
-                "mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD), "reference": "models.foldnet.preprocess",
+                "convention": net.convention, "channel_order": conv["order"], "scale": conv["formula"],
+                "mean": list(conv["mean"]), "std": list(conv["std"]),
+                "reference": f"models.foldnet.preprocess(rgb, {s}, convention={net.convention!r})",
             },
             "output": {"name": "midline", "shape": ["B", NUM_POINTS, 3], "units": "m",
                        "meaning": "the strip's midline, 241 evenly spaced points (x, y, z)",
                        "frame": "strip frame: origin at the fixed end, x along the flat strip, z up"},
             "initialisation": net.init,
+            "initialisation_source": net.init_info,
             **_card_tail(ckpt, meta),
         }  # fmt: skip
         (tmp / "model.json").write_text(json.dumps(card, indent=1, sort_keys=True))

@@ -4,7 +4,9 @@ Batches come from `datasets.strip_datamodule`: raw uint8 ``rgb`` (B, H, W, 3) an
 ``midline`` (B, 241, 3), metres, strip frame. Loss: MSE over the 723 numbers (thesis 6.4.2);
 logged besides: the mean Euclidean error over the 241 points (eq. 7.8), metres. Adam.
 ``channels_last`` puts the conv stack in NHWC memory order (faster on CPU with bf16 autocast,
-``trainer.precision=bf16-mixed``).
+``trainer.precision=bf16-mixed``). Images are preprocessed in the network's input convention
+(`FoldNet.convention`), which the checkpoint's hyper-parameters record (``convention``), with the
+initialisation's provenance (``init``, ``init_info``).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ class FoldNetModule(StepsModule):
         if head_init not in HEAD_INITS:
             raise ValueError(f"head_init must be one of {HEAD_INITS}, got {head_init!r}")
         self.hparams["init"] = net.init
+        self.hparams["init_info"] = dict(net.init_info)
+        self.hparams["convention"] = net.convention
         self._head_started = False
         if channels_last:
             self.net.to(memory_format=torch.channels_last)
@@ -61,7 +65,7 @@ class FoldNetModule(StepsModule):
         super().on_save_checkpoint(checkpoint)  # last: the state_dict's hash
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
-        x = preprocess(rgb, self.net.input_size)
+        x = preprocess(rgb, self.net.input_size, self.net.convention)
         if self.hparams.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         return self.net(x)

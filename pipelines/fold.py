@@ -10,7 +10,9 @@ neural folding controller that turns a state into the gripper's next motion (6.3
 The strip frame: origin at the fixed end, x along the flat strip, z up. Needs torch only (no
 Lightning, no simulator). The checkpoint (a Lightning checkpoint of
 `models.lit_foldnet.FoldNetModule`, or a plain ``{"state_dict", "hyper_parameters"}``) is
-read with ``weights_only=True``: a file cannot run code.
+read with ``weights_only=True``: a file cannot run code. Frames are preprocessed in the input
+convention the checkpoint records (``hyper_parameters["convention"]``: ``caffe_bgr`` for a
+HED-initialised FoldNet; a checkpoint without it, written before it was recorded, ``torchvision``).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 import torch
 
 from models.fold_policy import HIDDEN, STATE_DIMS, FoldPolicy
-from models.foldnet import INPUT_SIZE, FoldNet, preprocess
+from models.foldnet import CONVENTIONS, INPUT_SIZE, FoldNet, preprocess
 from pipelines.checkpoint import read_checkpoint, stamp
 
 IMAGE_SHAPE = (INPUT_SIZE, INPUT_SIZE, 3)
@@ -65,26 +67,31 @@ class StripStateEstimator:
         _, state, hp = read_checkpoint(path, "FoldNet")
         if "head.3.weight" not in state:
             raise ValueError(f"{path}: not a FoldNet checkpoint (no head.3.weight: a HangNet or another network?)")
-        net = FoldNet(input_size=int(hp.get("input_size", INPUT_SIZE)), batch_norm=bool(hp.get("batch_norm", False)))
+        convention = hp.get("convention", "torchvision")  # checkpoints before it was recorded: torchvision's
+        if convention not in CONVENTIONS:
+            raise ValueError(f"{path}: hyper_parameters.convention must be one of {sorted(CONVENTIONS)}, got {convention!r}")
+        net = FoldNet(input_size=int(hp.get("input_size", INPUT_SIZE)), batch_norm=bool(hp.get("batch_norm", False)), convention=convention)
         try:
             net.load_state_dict(state)
         except RuntimeError as e:
             raise ValueError(f"{path}: weights do not fit FoldNet(input_size={net.input_size}): {e}") from None
         net.init = str(hp.get("init", "unknown"))
+        net.init_info = dict(hp.get("init_info") or {"source": "unknown"})
         net.eval().to(device)
         return cls(net, device)
 
     def preprocess(self, rgb) -> torch.Tensor:
-        """uint8 (224, 224, 3) or (B, 224, 224, 3) -> the network input (B, 3, S, S) float32."""
+        """uint8 (224, 224, 3) or (B, 224, 224, 3) -> the network input (B, 3, S, S) float32, in the
+        network's convention (`FoldNet.convention`)."""
         batch, _ = _as_batch(rgb)
-        return preprocess(batch, self.net.input_size)
+        return preprocess(batch, self.net.input_size, self.net.convention)
 
     @torch.no_grad()
     def predict(self, rgb) -> np.ndarray:
         """float32 (241, 3) or (B, 241, 3): the midline, metres, strip frame; ValueError when the
         network's output is not finite."""
         batch, single = _as_batch(rgb)
-        out = self.net(preprocess(batch, self.net.input_size).to(self.device)).float().cpu().numpy()
+        out = self.net(preprocess(batch, self.net.input_size, self.net.convention).to(self.device)).float().cpu().numpy()
         bad = ~np.isfinite(out.reshape(len(out), -1)).all(axis=1)
         if bad.any():
             raise ValueError(f"the checkpoint's weights give non-finite outputs for this input ({int(bad.sum())} of "

@@ -179,6 +179,8 @@ def test_export_recognises_foldnet_and_onnx_runtime_matches_pytorch(tmp_path):
     card = json.loads((out / "model.json").read_text())
     assert card["model"] == "FoldNet" and card["input"]["shape"] == ["B", 3, 64, 64] and card["output"]["units"] == "m"
     assert card["preprocessing"]["mean"] == list(IMAGENET_MEAN) and "kaiming" in card["initialisation"]
+    assert card["preprocessing"]["convention"] == "torchvision" and card["preprocessing"]["channel_order"] == "RGB"
+    assert card["preprocessing"]["std"] == list(IMAGENET_STD) and card["initialisation_source"] == {"source": "unknown"}
     est = StripStateEstimator.from_checkpoint(path)
     rgb = np.random.default_rng(3).integers(0, 256, (3, 224, 224, 3), dtype=np.uint8)
     x = est.preprocess(rgb).numpy()

@@ -2,7 +2,8 @@
 # Ours, for a 2-core CPU: the same network at 112 px input (flatten 512 x 3 x 3), bf16 autocast,
 # 2,000 training frames drawn afresh per epoch (frames of one trajectory are highly correlated),
 # validated on a fixed random 1,000 of the validation frames, 60 epochs (120,000 image
-# visits, 6.6 passes over the 18,072 training frames: about 70 minutes on 2 cores).
+# visits, 6.6 passes over the 18,072 training frames: about 70 minutes on 2 cores). Kaiming init, as
+# its measured run (docs/fold.md); model.net.pretrained=hed starts from HED's VGG-16 as experiment=foldnet.
 defaults:
   - override /data: strip
   - override /model: foldnet
@@ -12,6 +13,7 @@ data:
   val_frames: 1000
 model:
   net:
+    pretrained: null
     input_size: 112
 trainer:
   max_epochs: 60

@@ -22,7 +22,7 @@ def _predict(est, rgb: np.ndarray) -> np.ndarray:
     from models.foldnet import preprocess
 
     with torch.no_grad():
-        return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size)).float().numpy()
+        return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).float().numpy()
 
 
 def predict_test(est, path: Path, batch_size: int) -> dict:
