@@ -1,10 +1,11 @@
 """The strip-folding environment (thesis 6.3): the strip scene that made the FoldNet dataset
-(`synth.scenes.strip`: the same mass-spring strip, table and randomisation of the strip's
-properties), driven step by step by a controller instead of along a fixed path.
+(`synth.scenes.strip`: the same strip model, ``cloth.engine``, table and randomisation of the
+strip's properties), driven step by step by a controller instead of along a fixed path.
 
 Strip frame (as the dataset's): origin at the fixed end's midline point, x along the flat
-strip, z up, metres. One end is fixed to the table, held by a fixed constraint whose force is
-read every control step (`StripWorld.fixed_end_force`; never shown to a controller); the
+strip, z up, metres. One end is fixed to the table, held so that the force that keeps it in
+place is read every control step (``fixed_end_force`` of the world from
+`synth.scenes.strip.make_world`; never shown to a controller); the
 other is grasped at x = L. Each control step the controller gives the gripper's motion angle
 phi (eq. 6.1, radians in [-pi, pi] from the horizontal towards the fixed end, up positive:
 0 towards the fixed end, pi/2 up, -pi/2 down, +-pi away; `pipelines.fold.motion_direction`)

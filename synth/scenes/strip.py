@@ -8,8 +8,13 @@ domain randomisation (textures, three point lights, background, table hidden or 
 Strip frame (the world frame of the scene): origin at the fixed end's midline point, x along
 the flat strip, z up; the table top is the plane z = 0. Metres throughout.
 
-How the labels are made (and their real resolution). A 241-node simulation mesh along the
-strip was unstable, so the strip is simulated as a coarse mass-spring grid
+The strip's simulator is ``cloth.engine`` (`make_world`): ``"mujoco"``, the default, MuJoCo's
+flex strip (`synth.scenes.strip_flex.FlexStripWorld`: an 81 x 3 grid of inextensible edges with
+shell bending, kinematic grasps, drawn by PyBullet's TinyRenderer from its vertices; the label
+has 80 real segments), or ``"pybullet"``, PyBullet's mass-spring strip (`StripWorld`, below).
+
+How PyBullet's strip makes its labels (and their real resolution). A 241-node simulation mesh
+along the strip was unstable, so the strip is simulated as a coarse mass-spring grid
 (``cloth.sim_nodes`` = 25 x 3 by default) and carries a 241 x 3 visual mesh that PyBullet
 skins to it (`loadSoftBody(fileName=visual, simFileName=sim)`; ``getMeshData`` without flags
 returns the visual triangles' corners). The label is the visual mesh's middle row: 241 points
