@@ -43,6 +43,9 @@ def test_the_flex_strip_shows_fig_6_3_on_a_training_strip_buckles_and_repeats_it
     assert s["paths"]["triangular"]["short_share"] == 1 and s["paths"]["circular"]["over_share"] == 1  # fig. 6.3
     assert s["buckles_under_push"] and s["push"]["peak_compression_max"] < 0.03 and s["deterministic"]
     assert s["shows_fig_6_3"] and s["label_segments"] == 80
+    again = sb.run("mujoco", strips=1, seed=3, workers=1, probes=("push",), keep=res["rows"])  # the folds kept, the push rerun
+    assert [r for r in again["rows"] if r["probe"] == "path"] == [r for r in res["rows"] if r["probe"] == "path"]
+    assert [r for r in again["rows"] if r["probe"] == "push"] == [r for r in res["rows"] if r["probe"] == "push"]  # the same bytes
     (tmp_path / "mujoco.json").write_text(json.dumps(res))
     m = sb.build(tmp_path, {"task": sb.TASK, "config": {"name": sb.TASK}})
     assert m["choice"] == "mujoco" and (tmp_path / "tables.md").exists() and (tmp_path / "folds.png").exists()
@@ -53,6 +56,8 @@ def test_the_flex_strip_shows_fig_6_3_on_a_training_strip_buckles_and_repeats_it
         sb.run("bullet", strips=1)
     with pytest.raises(ValueError, match="paths"):
         sb.run("mujoco", strips=1, paths=("zigzag",))
+    with pytest.raises(ValueError, match="probes"):
+        sb.run("mujoco", strips=1, probes=("bend",))
 
 
 @pytest.mark.slow

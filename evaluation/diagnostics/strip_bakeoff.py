@@ -3,7 +3,7 @@ strips drawn by the dataset's randomisation from training seeds (never the evalu
 start at `evaluation.fold_control.config.EVAL_SEED_OFFSET`):
 
     python -m evaluation.diagnostics.strip_bakeoff [--candidates pybullet pybullet_tuned mujoco]
-        [--strips 20] [--seed 0] [--workers 2] [--out reports/strip_bakeoff]
+        [--strips 20] [--seed 0] [--workers 2] [--out reports/strip_bakeoff] [--probes paths push trajectory]
 
 For each candidate (`CANDIDATES`: overrides of the strip scene's config) and each strip (drawn
 as episode ``k`` of seed ``seed + k`` by `synth.replay.fold.draw_strip`):
@@ -24,12 +24,14 @@ as episode ``k`` of seed ``seed + k`` by `synth.replay.fold.draw_strip`):
   one below it, away from the crease and the ends; m).
 - **push**: the grasped end moved 3 cm towards the fixed end along the table (``push_m``): the
   midline's peak compression (a share of its length, > 0 shorter), its peak height above the
-  flat strip (a buckle: a point more than `BUCKLE_M` up; a fabric strip buckles at once) and
-  any failure ("compression": shorter than the checks allow).
+  flat strip (a buckle: a point more than `BUCKLE_M` up; a fabric strip buckles at once), the
+  compression reached when it buckled, and any failure ("compression": shorter than the
+  checks allow).
 - **determinism**: strip 0's triangular fold again in a fresh process: the same midlines, byte
   for byte (their sha256).
 - **cost**: wall seconds per simulated second of the folds, and one dataset trajectory of the
-  strip scene (251 frames, rendered) in CPU seconds (set-up, simulation, rendering).
+  strip scene (251 frames, rendered) in CPU seconds (set-up, simulation, rendering; a strip
+  that fails a check is redrawn, as the writer does).
 - **label resolution**: the real segments along the 241-point label (the simulated grid's).
 
 Each episode runs in a fresh process (PyBullet's self-collision leaks state between
@@ -219,19 +221,21 @@ def push_probe(args: tuple) -> dict:
     cfg = strip_cfg(candidate)
     env = env_for(cfg)
     sim = FoldingEnv(cfg, env, index, seed)
-    compression, height, failure = 0.0, 0.0, None
+    compression, height, failure, at_buckle = 0.0, 0.0, None, None
     try:
         for _ in range(int(round(push_m / env.step_m))):
             sim.step(0.0)  # phi = 0: towards the fixed end, level
             mid = sim.world.midline()
             compression = max(compression, 1.0 - paths.length(sim.world.sim_nodes()[sim.world.sim_mid]) / sim.length)
             height = max(height, float(mid[:, 2].max()))
+            if at_buckle is None and height > BUCKLE_M:
+                at_buckle = compression  # how far the strip shortened before it gave way
     except PhysicsFailure as e:
         failure = e.reason
     finally:
         sim.world.close()
     return {"probe": "push", "candidate": candidate, "index": index, "seed": seed, "push_m": push_m, "peak_compression": compression,
-            "peak_height_m": height, "buckled": height > BUCKLE_M, "failure": failure}  # fmt: skip
+            "peak_height_m": height, "buckled": height > BUCKLE_M, "compression_at_buckle": at_buckle, "failure": failure}  # fmt: skip
 
 
 def trajectory_probe(args: tuple) -> dict:
@@ -241,15 +245,20 @@ def trajectory_probe(args: tuple) -> dict:
 
     candidate, seed = args
     cfg = strip_cfg(candidate)
-    td = sample_trajectory(cfg, 0, np.random.default_rng(seed))
+    redrawn: list[str] = []
     t0 = time.perf_counter()
-    try:
-        r = simulate(cfg, td, seed, [])
-        failure, cpu = None, r.cpu_seconds
-    except PhysicsFailure as e:
-        failure, cpu = e.reason, {}
+    for attempt in range(int(cfg.checks.max_attempts)):  # as the writer does, a strip that fails a check is redrawn
+        td = sample_trajectory(cfg, 0, np.random.default_rng(seed if attempt == 0 else [seed, attempt]))
+        try:
+            r = simulate(cfg, td, seed, [])
+            failure, cpu = None, r.cpu_seconds
+            break
+        except PhysicsFailure as e:
+            failure, cpu = e.reason, {}
+            redrawn.append(e.reason)
     return {"probe": "trajectory", "candidate": candidate, "seed": seed, "frames": int(cfg.sim.frames), "failure": failure,
-            "cpu_s": {k: round(v, 2) for k, v in cpu.items()}, "wall_s": round(time.perf_counter() - t0, 2)}  # fmt: skip
+            "redrawn": redrawn, "cpu_s": {k: round(v, 2) for k, v in cpu.items()},
+            "wall_s": round(time.perf_counter() - t0, 2)}  # fmt: skip
 
 
 def label_segments(cfg) -> int:
@@ -287,6 +296,7 @@ def summarise(rows: list[dict]) -> dict:
         out["push"] = {"strips": len(ps), "peak_compression_max": max(r["peak_compression"] for r in ps),
                        "peak_compression_mean": float(np.mean([r["peak_compression"] for r in ps])),
                        "buckled": sum(r["buckled"] for r in ps),
+                       "compression_at_buckle_median": _median(r.get("compression_at_buckle") for r in ps),
                        "failures": _failures(ps)}  # fmt: skip
     rep = [r for r in rows if r.get("repeat")]
     if rep:
@@ -319,10 +329,16 @@ def _median(v) -> float | None:
     return float(np.median(v)) if len(v) else None
 
 
+PROBES = ("paths", "push", "trajectory")
+
+
 def run(candidate: str = "pybullet", strips: int = 20, seed: int = 0, workers: int = 1, push_m: float = 0.03,
-        trajectory: bool = True, paths: tuple[str, ...] = PATHS) -> dict:  # fmt: skip
+        trajectory: bool = True, paths: tuple[str, ...] = PATHS, probes: tuple[str, ...] = PROBES,
+        keep: list[dict] | None = None) -> dict:  # fmt: skip
     """The probes of ``candidate`` on ``strips`` strips (strip k: episode k of seed ``seed + k``),
-    the folds by ``paths`` (the first of them repeated on strip 0 for determinism)."""
+    the folds by ``paths`` (the first of them repeated on strip 0 for determinism). Only
+    ``probes`` run (`PROBES`; ``trajectory=False`` drops that one); the rows of the others come
+    from ``keep`` (an earlier run's rows of the same candidate, strips and seed)."""
     from evaluation.fold_control.config import EVAL_SEED_OFFSET
     from evaluation.harness import pool_map
 
@@ -331,20 +347,30 @@ def run(candidate: str = "pybullet", strips: int = 20, seed: int = 0, workers: i
     if strips < 1 or seed < 0 or seed + strips > EVAL_SEED_OFFSET:
         raise ValueError(f"strips must be >= 1 and seeds [seed, seed + strips) inside the training range [0, {EVAL_SEED_OFFSET}), "
                          f"got strips={strips}, seed={seed}")  # fmt: skip
-    t0 = time.perf_counter()
     if not paths or set(paths) - set(PATHS):
         raise ValueError(f"paths must be a non-empty subset of {PATHS}, got {paths!r}")
-    jobs = [(candidate, k, seed + k, kind) for k in range(strips) for kind in paths]
-    rows = sorted(pool_map(path_probe, jobs + [(candidate, 0, seed, paths[0])], workers),
-                  key=lambda r: (r["index"], PATHS.index(r["path"])))  # fmt: skip
-    seen = set()
-    for r in rows:  # the second run of strip 0's triangular fold (pool_map keeps the order of the jobs)
-        key = (r["index"], r["path"])
-        r["repeat"] = key in seen
-        seen.add(key)
-    rows += sorted(pool_map(push_probe, [(candidate, k, seed + k, push_m) for k in range(strips)], workers), key=lambda r: r["index"])
-    if trajectory:
-        rows += pool_map(trajectory_probe, [(candidate, seed)], 1)
+    if set(probes) - set(PROBES):
+        raise ValueError(f"probes must be a subset of {PROBES}, got {probes!r}")
+    if not trajectory:
+        probes = tuple(p for p in probes if p != "trajectory")
+    old = {p: [r for r in keep or [] if r["probe"] == {"paths": "path"}.get(p, p)] for p in PROBES}
+    t0 = time.perf_counter()
+    rows = old["paths"]
+    if "paths" in probes:
+        jobs = [(candidate, k, seed + k, kind) for k in range(strips) for kind in paths]
+        rows = sorted(pool_map(path_probe, jobs + [(candidate, 0, seed, paths[0])], workers),
+                      key=lambda r: (r["index"], PATHS.index(r["path"])))  # fmt: skip
+        seen = set()
+        for r in rows:  # the second run of strip 0's first fold (pool_map keeps the order of the jobs)
+            key = (r["index"], r["path"])
+            r["repeat"] = key in seen
+            seen.add(key)
+    if "push" in probes:
+        rows += sorted(pool_map(push_probe, [(candidate, k, seed + k, push_m) for k in range(strips)], workers),
+                       key=lambda r: r["index"])  # fmt: skip
+    else:
+        rows += old["push"]
+    rows += pool_map(trajectory_probe, [(candidate, seed)], 1) if "trajectory" in probes else old["trajectory"]
     cfg = strip_cfg(candidate)
     summary = summarise(rows)
     summary["label_segments"] = label_segments(cfg)
@@ -378,7 +404,8 @@ def tables(results: dict) -> list:
             paths_t.add([c, kind, f"{p['contacts']} of {p['strips']}", _f(p["d_mean_m"]), _f(p["d_median_m"]), _share(p["short_share"]),
                          _share(p["over_share"]), _f(p["d_after_mean_m"]), fails])  # fmt: skip
     other = Table(title="Push, crease, resolution, determinism and cost",
-                  columns=["candidate", "push: peak compression (max)", "push: buckled", "push: failures", "crease loop (median, mm)",
+                  columns=["candidate", "push: peak compression (max)", "push: compression when it buckled (median)", "push: buckled",
+                           "push: failures", "crease loop (median, mm)",
                    "layer gap (median, mm)", "label segments", "deterministic", "wall s per simulated s", "trajectory CPU s (sim + render)",
                    "fig. 6.3", "buckles at once"])  # fmt: skip
     for c in cands:
@@ -390,7 +417,8 @@ def tables(results: dict) -> list:
         tr = s.get("trajectory", {})
         cpu = tr.get("cpu_s", {})
         cost = f"{cpu.get('sim', 0) + cpu.get('render', 0):.0f} ({cpu.get('sim', 0):.0f} + {cpu.get('render', 0):.0f})" if cpu else "-"
-        other.add([c, _f(pu.get("peak_compression_max"), 100, "{:.1f}%"), f"{pu.get('buckled', 0)} of {pu.get('strips', 0)}",
+        other.add([c, _f(pu.get("peak_compression_max"), 100, "{:.1f}%"), _f(pu.get("compression_at_buckle_median"), 100, "{:.1f}%"),
+                   f"{pu.get('buckled', 0)} of {pu.get('strips', 0)}",
                    ", ".join(f"{k} {v}" for k, v in pu.get("failures", {}).items()) or "none", _f(loop, fmt="{:.1f}"),
                    _f(gap, fmt="{:.1f}"), str(s.get("label_segments", "-")), {True: "yes", False: "NO"}.get(s.get("deterministic"), "-"),
                    _f(s.get("wall_per_simulated_s"), 1, "{:.1f}"), cost + (f" ({tr['failure']})" if tr.get("failure") else ""),
@@ -469,6 +497,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--push", type=float, default=0.03, help="m towards the fixed end")
     ap.add_argument("--out", type=Path, default=Path("reports/strip_bakeoff"))
+    ap.add_argument("--probes", nargs="+", default=list(PROBES), choices=list(PROBES),
+                    help="run only these; the others' rows are kept from OUT/<candidate>.json (same strips, seed and push)")
     a = ap.parse_args(argv)
     from evaluation.harness import command_line, environment, revision, write_json_atomic, write_run
 
@@ -476,7 +506,17 @@ def main(argv: list[str] | None = None) -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     rev, env = revision(), environment()  # once: the code the workers import is the tree's at the start
     for c in a.candidates:
-        res = {"command": cmd, "revision": rev, "environment": env, **run(c, a.strips, a.seed, a.workers, a.push)}
+        keep, prior = [], {}
+        if set(a.probes) != set(PROBES):
+            prior = json.loads((a.out / f"{c}.json").read_text())
+            if (prior["strips"], prior["seed"], prior["push_m"]) != (a.strips, a.seed, a.push):
+                raise SystemExit(f"{a.out / f'{c}.json'} holds strips={prior['strips']} seed={prior['seed']} push={prior['push_m']}; "
+                                 f"rerunning some probes needs the same, got {a.strips} {a.seed} {a.push}")  # fmt: skip
+            keep = prior["rows"]
+        res = {"command": cmd, "revision": rev, "environment": env,
+               **run(c, a.strips, a.seed, a.workers, a.push, probes=tuple(a.probes), keep=keep)}  # fmt: skip
+        if prior:  # what made the kept rows
+            res["earlier"] = [*prior.get("earlier", []), {k: prior.get(k) for k in ("command", "revision", "seconds")}]
         print(c, json.dumps(res["summary"], indent=1))
         write_json_atomic(a.out / f"{c}.json", res)
     run_info = write_run(a.out, TASK, {"name": TASK, "out": str(a.out), "candidates": {c: CANDIDATES[c][0] for c in CANDIDATES},
