@@ -42,7 +42,8 @@ def table(m: dict, state: str) -> Table:
               "moving end; > 0 the moving end falls short. Shares over all episodes (no contact is a miss). The same held-out "
               "strips for every method. Timeouts: first phases that the controller did not end within N_max steps; failures: "
               "episodes that left the strip scene's physics checks, by reason (stretch: a pull lengthened the midline by more than 3%, "
-              "compression: a push shortened it by more than 3%, tracking, ...).")  # fmt: skip
+              "compression: a push shortened it by more than 3%, tracking, ...; rows made before the two were told apart, as the "
+              "PyBullet-strip reports' are, count both as stretch).")  # fmt: skip
     return t
 
 
