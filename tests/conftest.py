@@ -76,8 +76,10 @@ def tiny_train_data(tmp_path_factory) -> Path:
 
 
 #: A small strip file: 16 short trajectories (4 per path type, so the trajectory-level split has
-#: train, val and test), 64 x 64 frames.
-TINY_STRIP = ["dataset=strip", "dataset.sim.frames=31", "dataset.sim.move_frames=28", "dataset.sim.steps_per_frame=64",
+#: train, val and test), 64 x 64 frames, on PyBullet's strip: the FoldNet tests that read it need
+#: frames and labels, not the default MuJoCo strip's physics, at a third of its CPU.
+TINY_STRIP = ["dataset=strip", "dataset.cloth.engine=pybullet", "dataset.sim.frames=31", "dataset.sim.move_frames=28",
+              "dataset.sim.steps_per_frame=64",
               "dataset.camera.width=64", "dataset.camera.height=64", "num_trajectories=16", "seed=3", "progress=false"]  # fmt: skip
 
 

@@ -32,6 +32,8 @@ FAST_STRIP = [
     "progress=false",
 ]
 DONE_WHEN = ["dataset=strip", "num_trajectories=2", "seed=5", "progress=false"]
+#: For what does not depend on the strip's physics (backgrounds): PyBullet's strip, a third of MuJoCo's CPU.
+PICTURES = [*FAST_STRIP, "dataset.cloth.engine=pybullet"]
 
 
 @pytest.fixture(scope="module")
@@ -136,13 +138,13 @@ def test_backgrounds_mix_pictures_from_the_named_folder_else_bundled_photos_with
         cv2.imwrite(str(bg / name), rng.integers(0, 255, (80, 120, 3), dtype=np.uint8))
     (bg / "notes.txt").write_text("not a picture")
     out = tmp_path / "bg.h5"
-    r = run_synth([*FAST_STRIP, "num_trajectories=1", f"backgrounds_dir={bg}", "dataset.photo_probability=1", f"out={out}"])
+    r = run_synth([*PICTURES, "num_trajectories=1", f"backgrounds_dir={bg}", "dataset.photo_probability=1", f"out={out}"])
     assert "2 background pictures" in r.stderr
     with open_checked(out, kind="strip") as f:
         assert json.loads(f.attrs["backgrounds"]) == ["a.png", "sub/b.jpg"]
         assert set(f["params/background_kind"][:]) == {0.0}
         assert set(f["params/background_index"][:]) == {0.0, 1.0}
-    r = run_synth([*FAST_STRIP, "num_trajectories=1", f"out={tmp_path / 'p.h5'}"])  # default: bundled photos, half the frames
+    r = run_synth([*PICTURES, "num_trajectories=1", f"out={tmp_path / 'p.h5'}"])  # default: bundled photos, half the frames
     assert "bundled photographs" in r.stderr
     with open_checked(tmp_path / "p.h5", kind="strip") as f:
         names = json.loads(f.attrs["backgrounds"])
@@ -150,13 +152,13 @@ def test_backgrounds_mix_pictures_from_the_named_folder_else_bundled_photos_with
         kind, index = f["params/background_kind"][:], f["params/background_index"][:]
         assert 0.0 in kind and (kind > 0).any()  # both pictures and procedural ones
         assert set(index[kind == 0]) <= set(map(float, range(len(names)))) and set(index[kind > 0]) == {-1.0}
-    r = run_synth([*FAST_STRIP, "num_trajectories=1", "dataset.photo_probability=0", f"out={tmp_path / 'q.h5'}"])
+    r = run_synth([*PICTURES, "num_trajectories=1", "dataset.photo_probability=0", f"out={tmp_path / 'q.h5'}"])
     assert "procedural backgrounds" in r.stderr
     with open_checked(tmp_path / "q.h5", kind="strip") as f:
         assert (f["params/background_kind"][:] > 0).all() and json.loads(f.attrs["backgrounds"]) == []
-    bad = run_synth([*FAST_STRIP, f"backgrounds_dir={tmp_path / 'nope'}", f"out={tmp_path / 'n.h5'}"], check=False)
+    bad = run_synth([*PICTURES, f"backgrounds_dir={tmp_path / 'nope'}", f"out={tmp_path / 'n.h5'}"], check=False)
     assert bad.returncode != 0 and "backgrounds_dir" in bad.stderr and not (tmp_path / "n.h5.parts").exists()
-    bad = run_synth([*FAST_STRIP, "dataset.photo_probability=1.5", f"out={tmp_path / 'n.h5'}"], check=False)
+    bad = run_synth([*PICTURES, "dataset.photo_probability=1.5", f"out={tmp_path / 'n.h5'}"], check=False)
     assert bad.returncode != 0 and "photo_probability" in bad.stderr
 
 
