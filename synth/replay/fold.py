@@ -137,6 +137,7 @@ class FoldingEnv:
         env.check()
         self.cfg, self.env, self.index, self.seed = strip_cfg, env, int(index), int(seed)
         self.backgrounds = background_pictures(strip_cfg)[1] if render else None
+        self.frames = 0  # simulated frames at the strip scene's rate, those of redrawn strips included
         for attempt in range(int(strip_cfg.checks.max_attempts)):
             self._build(draw_strip(strip_cfg, index, seed, attempt))
             self.attempts = attempt + 1
@@ -182,7 +183,7 @@ class FoldingEnv:
 
     def _frame(self, target: np.ndarray) -> None:
         err = self.world.advance(self.grip, target)
-        self.frames = getattr(self, "frames", 0) + 1  # simulated frames (of the strip scene's rate), the strips redrawn included
+        self.frames += 1
         self.grip = target
         nodes = self.world.sim_nodes()
         ch = self.cfg.checks
