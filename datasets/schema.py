@@ -370,7 +370,9 @@ def validate_strip(f: h5py.File, path: str | Path = "<file>", chunk: int = 251, 
     """Checks of a complete strip file: layout, then content: finite labels and cameras,
     rotations orthonormal, binary masks, whole trajectories with frames 0..F-1 and one path
     type each, and labels that project onto the strip's pixels (at least ``min_on_mask`` of
-    the in-image midline points of every frame, 1 px tolerance)."""
+    the in-image midline points of every frame, 1 px tolerance). Points where the strip is seen
+    edge-on (``diagnostics/edge_on_points``: drawn under a pixel thick, no pixel of the mask)
+    leave the count of points that must land; files without that field count none."""
     try:
         _check_layout(f, Path(path), "strip")
     except ValueError as e:
@@ -401,6 +403,7 @@ def validate_strip(f: h5py.File, path: str | Path = "<file>", chunk: int = 251, 
     r = poses[:, :3, :3].astype(np.float64)
     if np.abs(r.transpose(0, 2, 1) @ r - np.eye(3)).max() > 1e-4:
         problems.append("camera_pose rotations are not orthonormal")
+    edge_on = f["diagnostics/edge_on_points"][:] if "diagnostics/edge_on_points" in f else np.zeros(n)
     bad_frames = []
     for start in range(0, n, chunk):
         stop = min(n, start + chunk)
@@ -414,7 +417,7 @@ def validate_strip(f: h5py.File, path: str | Path = "<file>", chunk: int = 251, 
             problems.append(f"mask rows [{start}, {stop}) hold values other than 0 and 1")
         for k in range(stop - start):
             on, inside = midline_on_mask(mid[start + k], poses[start + k], intr[start + k], masks[k])
-            if inside and on < min_on_mask * inside:
+            if inside and on < min_on_mask * (inside - edge_on[start + k]):
                 bad_frames.append(start + k)
     if bad_frames:
         problems.append(f"midline does not project onto the strip mask in {len(bad_frames)} frames, e.g. rows {bad_frames[:10]}")

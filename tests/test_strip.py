@@ -59,6 +59,46 @@ def test_done_when_workers_1_and_2_give_identical_files_with_labels_on_the_strip
         assert on / inside > 0.97
 
 
+def test_edge_on_points_are_the_strip_seen_within_a_pixel_of_its_plane():
+    from pipelines.geometry import Intrinsics, look_at_pose
+    from synth.scenes.strip_mesh import edge_on_points, strip_grid
+
+    verts, _, _ = strip_grid((241, 3), 0.4, 0.09)
+    mid = verts[241:482]
+    intr = Intrinsics(240.0, 240.0, 112.0, 112.0, 224, 224)
+    centre = np.array([0.2, 0.0, 0.0])
+    above = look_at_pose(centre + [0.0, 0.01, 0.6], centre)
+    assert edge_on_points(verts, (241, 3), mid, above, intr) == 0
+    beside = look_at_pose(centre + [0.0, -0.6, 0.0], centre)  # in the strip's plane: all of it edge-on
+    in_view = edge_on_points(verts, (241, 3), mid, beside, intr)
+    assert 200 < in_view <= 241
+    low = look_at_pose(centre + [0.0, -0.6, 0.6 * np.tan(np.radians(3))], centre)  # 3 deg up: 90 mm * sin 3 deg * 240 px / 0.6 m ~ 1.9 px
+    assert edge_on_points(verts, (241, 3), mid, low, intr) == 0
+
+
+def test_validation_leaves_edge_on_points_out_and_only_those(strip2, tmp_path):
+    """A frame whose mask misses its labels fails validation unless the writer counted those
+    points as seen edge-on (drawn under a pixel thick)."""
+    import shutil
+
+    bad = tmp_path / "bad.h5"
+    shutil.copy(strip2, bad)
+    with h5py.File(bad, "r+") as f:
+        assert f["diagnostics/edge_on_points"].shape == (502,)
+        r = 200
+        on, inside = midline_on_mask(f["midline"][r], f["camera_pose"][r], f["camera_intrinsics"][r], f["mask"][r])
+        assert inside > 0
+        f["mask"][r] = np.zeros_like(f["mask"][r])
+        f["diagnostics/edge_on_points"][r] = 0
+    with h5py.File(bad) as f:
+        problems = validate_strip(f, str(bad))
+    assert len(problems) == 1 and "rows [200]" in problems[0], problems
+    with h5py.File(bad, "r+") as f:
+        f["diagnostics/edge_on_points"][r] = inside
+    with h5py.File(bad) as f:
+        assert validate_strip(f, str(bad)) == []
+
+
 def test_schema_is_as_published(strip2):
     with open_checked(strip2, kind="strip") as f:
         assert f.attrs["schema_version"] == 1 and f.attrs["dataset"] == "strip" and f.attrs["frames_per_trajectory"] == 251

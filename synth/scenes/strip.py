@@ -49,7 +49,7 @@ from pipelines.geometry import Intrinsics, backproject, look_at_pose
 from synth import appearance
 from synth.randomization import draw
 from synth.scenes.strip_flex import CONTACT_SLACK, FlexStripWorld
-from synth.scenes.strip_mesh import apply_texture, camera_image, strip_grid, write_obj
+from synth.scenes.strip_mesh import apply_texture, camera_image, edge_on_points, strip_grid, write_obj
 from synth.world import PhysicsFailure, World
 from synth.writer import Item
 
@@ -138,7 +138,7 @@ TABLE_DEPTH = 0.001
 #: kg: the body that holds the fixed end in `StripWorld(hold_fixed_end=True)`
 HOLDER_MASS = 1.0  # a 0.05 kg one let the anchored nodes move > 5 mm when the flap landed near them
 
-DIAGNOSTIC_NAMES = ("stretch", "fixed_end_offset", "tracking_error", "layer_gap", "layer_crossings", "slip")
+DIAGNOSTIC_NAMES = ("stretch", "fixed_end_offset", "tracking_error", "layer_gap", "layer_crossings", "slip", "edge_on_points")
 DIAGNOSTIC_UNITS = {
     "stretch": "relative change of the midline length",
     "fixed_end_offset": "m, fixed nodes from their rest positions (max)",
@@ -146,6 +146,7 @@ DIAGNOSTIC_UNITS = {
     "layer_gap": "m, smallest vertical distance between non-neighbouring parts of the midline that overlap in x (1.0 when none overlap)",
     "layer_crossings": "count of midline segment pairs that cross in the x-z plane (layers passing through each other)",
     "slip": "m, largest horizontal displacement from its rest position of a node that has not left the table so far",
+    "edge_on_points": "count of in-image midline points where the strip is seen edge-on (drawn under 1 px thick), which its mask may miss",
 }
 
 
@@ -369,6 +370,7 @@ class StripWorld(World):
         first[corners[::-1]] = np.arange(len(corners))[::-1]
         mid_vertices = (vcn // 2) * van + np.arange(van)
         self.mid_corners = first[mid_vertices]
+        self.vertex_corners = first
         got = self.visual_corners()
         if len(got) != len(corners) or np.abs(got[self.mid_corners][:, :2] - vv[mid_vertices][:, :2]).max() > 1e-5:
             raise RuntimeError("PyBullet returned the visual mesh in another order; the labels would be wrong")
@@ -393,6 +395,10 @@ class StripWorld(World):
     def midline(self) -> np.ndarray:
         """(241, 3) label points, strip frame, m."""
         return self.visual_corners()[self.mid_corners]
+
+    def visual_vertices(self) -> np.ndarray:
+        """(241 * across, 3) m: the drawn mesh's vertices (`strip_grid` order of ``visual_nodes``)."""
+        return self.visual_corners()[self.vertex_corners]
 
     def grip_position(self) -> np.ndarray:
         return np.asarray(self.pb.getBasePositionAndOrientation(self.grip, physicsClientId=self.cid)[0], np.float64)
@@ -630,6 +636,7 @@ def simulate(cfg: DictConfig, td: TrajectoryDraw, seed: int, backgrounds: list[P
             diag["layer_gap"][f] = gap
             diag["layer_crossings"][f] = crossings
             diag["slip"][f] = slip
+            diag["edge_on_points"][f] = edge_on_points(world.visual_vertices(), tuple(cfg.cloth.visual_nodes), mid, pose, intr)
             cpu["render"] += time.process_time() - t0
     finally:
         world.close()
@@ -765,6 +772,8 @@ def strip_summary(f) -> dict:
         "frames_with_overlapping_layers": int(overlap.sum()),
         "layer_crossings": int(d["layer_crossings"].sum()),
         "slip_max_m": round(float(d["slip"].max()), 6),
+        "frames_with_edge_on_points": int((d["edge_on_points"] > 0).sum()),
+        "edge_on_points_mean": round(float(d["edge_on_points"].mean()), 3),
         "slip_mean_final_m": round(float(d["slip"][f["frame"][:] == f["frame"][:].max()].mean()), 6),
         "table_hidden_fraction": round(float(f["params/table_hidden"][:].mean()), 6),
         "checker_fraction_strip": round(float(f["params/strip_checker"][:].mean()), 6),

@@ -109,3 +109,36 @@ def camera_image(world, pose: np.ndarray, intr: Intrinsics, near: float, far: fl
     albedo = np.asarray(rgba, np.uint8).reshape(h, w, 4)[..., :3]
     depth = linearize_depth(np.asarray(buf, np.float64).reshape(h, w), near, far)
     return albedo, depth
+
+
+#: px: a strip drawn thinner than this where a label point lies may leave it off the mask
+EDGE_ON_PX = 1.0
+
+
+def edge_on_points(vertices: np.ndarray, nodes: tuple[int, int], midline: np.ndarray, pose: np.ndarray, intr: Intrinsics) -> int:
+    """How many of the label points ``midline`` (na, 3) (strip frame, m) that project inside the
+    image lie where the drawn strip is seen edge-on: the strip's full width there, foreshortened
+    by the angle between its surface and the view ray, projects to less than `EDGE_ON_PX`
+    pixels, ``(f / z) * width * |cos(normal, ray)| < 1``. The rasteriser covers no pixel centre
+    of so thin a sliver, so a correct label there falls off the mask.
+
+    ``vertices``: the drawn mesh (na * nc, 3), `strip_grid` order of ``nodes`` = (na, nc);
+    ``pose``: strip_from_camera (4, 4) (OpenCV axes); ``intr``: the frame's intrinsics."""
+    na, nc = nodes
+    grid = np.asarray(vertices, np.float64).reshape(nc, na, 3)
+    across = grid[-1] - grid[0]  # (na, 3): edge to edge
+    mid = np.asarray(midline, np.float64)
+    along = np.gradient(mid, axis=0)
+    normal = np.cross(along, across)
+    width = np.linalg.norm(across, axis=1)
+    cam = (mid - pose[:3, 3]) @ pose[:3, :3]
+    z = cam[:, 2]
+    front = z > 1e-6
+    zs = np.where(front, z, 1.0)
+    u = intr.fx * cam[:, 0] / zs + intr.cx
+    v = intr.fy * cam[:, 1] / zs + intr.cy
+    inside = front & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
+    ray = mid - pose[:3, 3]
+    cos = np.abs(np.sum(normal * ray, axis=1)) / np.maximum(np.linalg.norm(normal, axis=1) * np.linalg.norm(ray, axis=1), 1e-12)
+    thin = max(intr.fx, intr.fy) / zs * width * cos < EDGE_ON_PX
+    return int(np.sum(inside & thin))
