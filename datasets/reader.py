@@ -21,7 +21,8 @@ from datasets.splits import load_split
 
 class H5Rows(Dataset):
     """Rows of a ``kind`` file. ``split`` (a saved split's part) or ``indices`` (rows), not
-    both; neither: every row. ``transform`` is applied to each item. The file's content is
+    both; neither: every row (``protocol``: the split's, `datasets.splits.PROTOCOLS`).
+    ``transform`` is applied to each item. The file's content is
     validated once per process (`datasets.schema.validated`; ``validate=False`` skips it): a
     file that fails is refused with its problems."""
 
@@ -35,6 +36,7 @@ class H5Rows(Dataset):
         indices: np.ndarray | list[int] | None = None,
         transform: Callable[[dict], Any] | None = None,
         validate: bool = True,
+        protocol: str = "trajectory",
     ):
         self.path = Path(path)
         with open_checked(self.path, kind=self.kind) as f:
@@ -45,7 +47,7 @@ class H5Rows(Dataset):
         if split is not None and indices is not None:
             raise ValueError("give split or indices, not both")
         if split is not None:
-            parts = load_split(self.path)
+            parts = load_split(self.path, protocol)
             if split not in parts:
                 raise ValueError(f"split must be one of {sorted(parts)}, got {split!r}")
             idx = parts[split]

@@ -6,6 +6,13 @@ never over frames (frames of one trajectory are nearly identical); the thesis's 
 5,712 of 29,120 frames (19.6%). The split is saved next to the data as ``<file>.split.json``
 (row indices per part, and for strip files the trajectory ids) and checked against the file it
 was made for (number of rows and content hash) when loaded.
+
+Protocols (strip files): ``trajectory`` (the split above: whole held-out strips, what a robot
+meets) and ``frame`` (`FRAME_TEST_FRAMES` frames drawn at random as the test set, or 20% of a smaller
+file's, whichever is fewer; 20% of the rest
+validation: our reading of the thesis's 5,712 test frames, which is not a whole number of
+251-frame trajectories; near-identical frames of one trajectory fall on both sides), saved as
+``<file>.frame_split.json``.
 """
 
 from __future__ import annotations
@@ -23,11 +30,34 @@ from datasets.schema import dataset_kind, open_checked
 SPLIT_SEED = 0
 TEST_FRACTION = 0.2
 VAL_FRACTION = 0.2
+PROTOCOLS = ("trajectory", "frame")
+#: the thesis's strip test set, in frames
+FRAME_TEST_FRAMES = 5712
 
 
-def split_path(path: str | Path) -> Path:
+def _check_protocol(protocol: str) -> None:
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
+
+
+def split_path(path: str | Path, protocol: str = "trajectory") -> Path:
+    _check_protocol(protocol)
     path = Path(path)
-    return path.with_name(path.name + ".split.json")
+    return path.with_name(path.name + (".split.json" if protocol == "trajectory" else ".frame_split.json"))
+
+
+def frame_split(n: int, seed: int = SPLIT_SEED, test: int | None = None, val: float = VAL_FRACTION) -> dict[str, np.ndarray]:
+    """Rows of train / val / test for the ``frame`` protocol: ``test`` rows at random (None: the
+    thesis's `FRAME_TEST_FRAMES`, or `TEST_FRACTION` of a smaller file's rows, whichever is
+    fewer), then ``val`` of the rest (rounded) to validation; sorted within each part."""
+    if test is None:
+        test = min(FRAME_TEST_FRAMES, int(round(TEST_FRACTION * n)))
+    if not 0 < test < n:
+        raise ValueError(f"the frame protocol's {test} test frames need a file of more rows, got {n}")
+    idx = np.random.default_rng([seed, 1]).permutation(n)
+    rest = idx[test:]
+    n_val = int(round(val * len(rest)))
+    return {"train": np.sort(rest[n_val:]), "val": np.sort(rest[:n_val]), "test": np.sort(idx[:test])}
 
 
 def stratified_split(
@@ -62,16 +92,22 @@ def _rows(f: h5py.File) -> int:
     return f["rgb" if dataset_kind(f) == "strip" else "fell"].shape[0]
 
 
-def make_split(path: str | Path, seed: int = SPLIT_SEED) -> dict[str, np.ndarray]:
+def make_split(path: str | Path, seed: int = SPLIT_SEED, protocol: str = "trajectory") -> dict[str, np.ndarray]:
     """Compute the split of ``path`` and write it next to it (atomically)."""
+    _check_protocol(protocol)
     with open_checked(path, kind=None) as f:
         kind, fp, n = dataset_kind(f), fingerprint(f), _rows(f)
         if kind == "strip":
             traj, path_type = f["trajectory"][:], f["path_type"][:]
         else:
             fell = f["fell"][:]
-    doc: dict = {"dataset": Path(path).name, "kind": kind, "fingerprint": fp, "num_examples": int(n), "seed": seed}
-    if kind == "strip":
+    doc: dict = {"dataset": Path(path).name, "kind": kind, "fingerprint": fp, "num_examples": int(n), "seed": seed, "protocol": protocol}
+    if protocol == "frame":
+        if kind != "strip":
+            raise ValueError(f"{path}: the frame protocol is for strip files, this one is {kind}")
+        split = frame_split(n, seed)
+        doc.update(unit="frame", test_frames=len(split["test"]))
+    elif kind == "strip":
         ids, first = np.unique(traj, return_index=True)
         by_traj = stratified_split(path_type[first], seed)
         split = {k: np.flatnonzero(np.isin(traj, ids[v])).astype(np.int64) for k, v in by_traj.items()}
@@ -82,18 +118,21 @@ def make_split(path: str | Path, seed: int = SPLIT_SEED) -> dict[str, np.ndarray
         split = stratified_split(fell, seed)
         doc.update(stratify="fell", unit="example")
     doc.update(test_fraction=TEST_FRACTION, val_fraction=VAL_FRACTION, **{k: v.tolist() for k, v in split.items()})
-    out = split_path(path)
+    if protocol == "frame":
+        doc["test_fraction"] = round(len(split["test"]) / n, 6)
+    out = split_path(path, protocol)
     tmp = out.with_name(out.name + f".{os.getpid()}.tmp")
     tmp.write_text(json.dumps(doc))
     os.replace(tmp, out)
     return split
 
 
-def load_split(path: str | Path) -> dict[str, np.ndarray]:
-    """The saved split of ``path`` (made on first use); ValueError if it belongs to another file."""
-    sp = split_path(path)
+def load_split(path: str | Path, protocol: str = "trajectory") -> dict[str, np.ndarray]:
+    """The saved split of ``path`` under ``protocol`` (made on first use); ValueError if it
+    belongs to another file."""
+    sp = split_path(path, protocol)
     if not sp.exists():
-        return make_split(path)
+        return make_split(path, protocol=protocol)
     doc = json.loads(sp.read_text())
     with open_checked(path, kind=None) as f:
         n, fp = _rows(f), fingerprint(f)

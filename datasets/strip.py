@@ -18,14 +18,26 @@ class StripDataset(H5Rows):
     ``mask`` (H, W) uint8, ``camera_pose`` (4, 4) float32 strip_from_camera (OpenCV axes),
     ``camera_intrinsics`` (4,) float32 (fx, fy, cx, cy) px, ``path_type``, ``trajectory``,
     ``frame`` and ``index`` (the row) as int64. ``split`` = train | val | test selects the
-    saved trajectory-level split (`datasets.splits`); ``indices`` selects rows directly.
+    saved split of ``protocol`` (`datasets.splits`: ``trajectory`` or ``frame``); ``indices``
+    selects rows directly. ``features``: a `datasets.strip_features` cache of this file; its
+    row's ``features`` (C, h, w) float16 replace ``rgb`` and ``mask`` in the items.
     """
 
     kind = "strip"
     count_field = "rgb"
 
+    def __init__(self, *args, features=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        from datasets.strip_features import StripFeatures
+
+        self.features = None if features is None else StripFeatures(features)
+
     def item(self, f: h5py.File, row: int) -> dict:
-        item = {k: torch.from_numpy(f[k][row]) for k in ("rgb", "mask", "midline", "camera_pose", "camera_intrinsics")}
+        if self.features is not None:
+            item = {k: torch.from_numpy(f[k][row]) for k in ("midline", "camera_pose", "camera_intrinsics")}
+            item["features"] = self.features[row]
+        else:
+            item = {k: torch.from_numpy(f[k][row]) for k in ("rgb", "mask", "midline", "camera_pose", "camera_intrinsics")}
         for k in ("path_type", "trajectory", "frame"):
             item[k] = torch.tensor(int(f[k][row]))
         item["index"] = torch.tensor(row)

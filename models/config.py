@@ -72,6 +72,8 @@ class StripDataConfig:
     seed: int = 0
     frames_per_epoch: int | None = None
     val_frames: int | None = None  # a fixed random subset of the validation frames (None: all)
+    protocol: str = "trajectory"  # trajectory (whole held-out strips) | frame (5,712 random test frames)
+    features: str | None = None  # a feature cache of the frozen blocks (python -m datasets.strip_features)
 
 
 @dataclass
@@ -93,6 +95,9 @@ class FoldNetModelConfig:
     lr: float = 1e-4
     channels_last: bool = True
     head_init: str = "kaiming"  # kaiming (thesis) | mean_shape (ours: the output starts at the mean training midline)
+    frozen_blocks: int = 0  # ours: conv blocks 1..k keep their initial weights (0: all trained, the thesis)
+    conv_lr: float | None = None  # ours: the trained convolutions' learning rate (null: lr)
+    feature_scale: Any = None  # ours: auto (1 / pool5 std of training frames) | a number | null (1)
 
 
 def register() -> None:

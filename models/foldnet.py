@@ -15,6 +15,18 @@ learning, as the thesis; nothing is ever downloaded); either way the dense layer
 Kaiming-initialised. ``pretrained=None`` initialises everything with Kaiming (He) normal weights
 and zero biases.
 
+Feature scale (ours; the thesis feeds the last pool straight into the dense 1024): the flattened
+conv output is multiplied by ``feature_scale`` (a buffer, 1 by default, saved in the
+``state_dict`` and so in every checkpoint and export) before the dense layers. HED's convolutions
+leave pool5 activations of std about 35 (max about 1,800) where Kaiming's dense layers expect
+about 1: fed raw, every one of the 1,024 ReLUs of the first dense layer died within 50 steps
+and the net stayed at the mean shape. `models.lit_foldnet.FoldNetModule` (``feature_scale=auto``)
+sets it to 1 / std of pool5 over training frames before training starts.
+
+Blocks: `FoldNet.block_end` gives the index in ``features`` just after block k's pool (k = 1..5);
+`FoldNet.forward_from` runs the net from block k's output (cached conv outputs of frozen
+blocks, `datasets.strip_features`).
+
 Input: `preprocess` turns uint8 RGB images into the network input (B, 3, S, S) float32 in the
 convention the conv weights expect (`CONVENTIONS`, `FoldNet.convention`): ``caffe_bgr`` for HED's
 weights, ``torchvision`` otherwise. Training, `pipelines.fold.StripStateEstimator` and export.py
@@ -95,6 +107,7 @@ class FoldNet(nn.Module):
             if isinstance(m, (nn.Conv2d, nn.Linear)):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
                 nn.init.zeros_(m.bias)
+        self.register_buffer("feature_scale", torch.ones(()))
         self.init = "kaiming (no pretrained weights)"
         self.init_info: dict = {"source": "kaiming"}
         self.convention = "torchvision"
@@ -163,9 +176,45 @@ class FoldNet(nn.Module):
         self.init_info = weights.info()
         self.convention = "caffe_bgr"
 
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # checkpoints from before the feature scale existed were trained unscaled
+        state_dict.setdefault(prefix + "feature_scale", torch.ones(()))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    def block_end(self, block: int) -> int:
+        """The index in ``features`` just after block ``block``'s max-pool (1..5; 0 gives 0)."""
+        pools = [i + 1 for i, m in enumerate(self.features) if isinstance(m, nn.MaxPool2d)]
+        if not isinstance(block, int) or not 0 <= block <= len(pools):
+            raise ValueError(f"block must be an integer in 0..{len(pools)}, got {block!r}")
+        return 0 if block == 0 else pools[block - 1]
+
+    def block_shape(self, block: int) -> tuple[int, int, int]:
+        """(C, H, W) of block ``block``'s output at this net's input size (0: the input)."""
+        if block == 0:
+            return (3, self.input_size, self.input_size)
+        channels = [m.out_channels for m in self.features[: self.block_end(block)] if isinstance(m, nn.Conv2d)][-1]
+        side = self.input_size
+        for _ in range(block):
+            side //= 2
+        return (channels, side, side)
+
+    def pooled(self, x: torch.Tensor, start_block: int = 0) -> torch.Tensor:
+        """The scaled, flattened conv output (B, 512 * cells) of ``x``: preprocessed images
+        (``start_block=0``) or block ``start_block``'s output (B, C, H, W)."""
+        return torch.flatten(self.features[self.block_end(start_block) :](x), 1) * self.feature_scale
+
+    def hidden(self, pooled: torch.Tensor) -> torch.Tensor:
+        """The dense 1024's ReLU outputs (B, 1024) of `pooled` features."""
+        return self.head[2](self.head[1](pooled))
+
+    def forward_from(self, x: torch.Tensor, start_block: int) -> torch.Tensor:
+        """Block ``start_block``'s output (B, C, H, W) (0: preprocessed images) -> (B, 241, 3)
+        midline points, metres, strip frame."""
+        return self.head[3](self.hidden(self.pooled(x, start_block))).view(-1, NUM_POINTS, 3)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3, S, S) preprocessed images -> (B, 241, 3) midline points, metres, strip frame."""
-        return self.head(self.features(x)).view(-1, NUM_POINTS, 3)
+        return self.forward_from(x, 0)
 
 
 def count_parameters(model: nn.Module) -> int:

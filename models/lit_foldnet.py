@@ -1,12 +1,24 @@
 """The LightningModule that trains a `FoldNet` (injected, so robots load the plain net).
 
-Batches come from `datasets.strip_datamodule`: raw uint8 ``rgb`` (B, H, W, 3) and the
+Batches come from `datasets.strip_datamodule`: raw uint8 ``rgb`` (B, H, W, 3), or with a feature
+cache the frozen blocks' output ``features`` (B, C, h, w) (`datasets.strip_features`), and the
 ``midline`` (B, 241, 3), metres, strip frame. Loss: MSE over the 723 numbers (thesis 6.4.2);
-logged besides: the mean Euclidean error over the 241 points (eq. 7.8), metres. Adam.
+logged besides: the mean Euclidean error over the 241 points (eq. 7.8), metres, and
+``train/dead_relu``: the share of the dense 1024's units that are zero for every example of the
+batch (dead units: the symptom of unscaled HED features, `models.foldnet`). Adam.
 ``channels_last`` puts the conv stack in NHWC memory order (faster on CPU with bf16 autocast,
 ``trainer.precision=bf16-mixed``). Images are preprocessed in the network's input convention
 (`FoldNet.convention`), which the checkpoint's hyper-parameters record (``convention``), with the
 initialisation's provenance (``init``, ``init_info``).
+
+Options (ours; the thesis fine-tunes every layer at one learning rate):
+
+- ``frozen_blocks`` k in 0..5: the convolutions of blocks 1..k keep their initial weights (not
+  in the optimiser). With a feature cache of block k's output the frozen blocks never run.
+- ``conv_lr``: the learning rate of the trained convolutions (None: ``lr``, as the dense layers).
+- ``feature_scale``: ``auto`` sets `FoldNet.feature_scale` to 1 / std of the pool5 features of
+  the first `SCALE_FRAMES` training frames (in the split's order) before training starts (a
+  resumed run keeps its checkpoint's); a number sets it; None leaves the net's (1).
 """
 
 from __future__ import annotations
@@ -26,10 +38,13 @@ def mean_point_error(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
 #: ``kaiming``: the output layer as the rest of the net (thesis); ``mean_shape`` (ours): it
 #: starts at the training split's mean midline (`FoldNet.start_at_shape`).
 HEAD_INITS = ("kaiming", "mean_shape")
+#: training frames whose pool5 std sets ``feature_scale=auto``
+SCALE_FRAMES = 64
 
 
 class FoldNetModule(StepsModule):
-    def __init__(self, net: FoldNet, lr: float = 1e-4, channels_last: bool = True, head_init: str = "kaiming"):
+    def __init__(self, net: FoldNet, lr: float = 1e-4, channels_last: bool = True, head_init: str = "kaiming",
+                 frozen_blocks: int = 0, conv_lr: float | None = None, feature_scale: float | str | None = None):  # fmt: skip
         super().__init__()
         self.net = net
         self.save_hyperparameters(ignore=["net"])
@@ -37,23 +52,56 @@ class FoldNetModule(StepsModule):
         self.hparams["batch_norm"] = net.batch_norm
         if head_init not in HEAD_INITS:
             raise ValueError(f"head_init must be one of {HEAD_INITS}, got {head_init!r}")
+        if not isinstance(frozen_blocks, int) or not 0 <= frozen_blocks <= 5:
+            raise ValueError(f"frozen_blocks must be an integer in 0..5, got {frozen_blocks!r}")
+        if conv_lr is not None and not conv_lr > 0:
+            raise ValueError(f"conv_lr must be > 0 or None, got {conv_lr!r}")
+        if not (feature_scale is None or feature_scale == "auto" or (isinstance(feature_scale, (int, float)) and feature_scale > 0)):
+            raise ValueError(f"feature_scale must be 'auto', a number > 0 or None, got {feature_scale!r}")
+        if isinstance(feature_scale, (int, float)):
+            net.feature_scale.fill_(float(feature_scale))
         self.hparams["init"] = net.init
         self.hparams["init_info"] = dict(net.init_info)
         self.hparams["convention"] = net.convention
+        self.start = net.block_end(frozen_blocks)
+        for p in net.features[: self.start].parameters():
+            p.requires_grad_(False)
         self._head_started = False
+        self._scaled = False
         if channels_last:
             self.net.to(memory_format=torch.channels_last)
 
     def setup(self, stage: str) -> None:
         # before Lightning restores a checkpoint (ckpt_path=last), so a resumed run keeps its weights
-        if stage == "fit" and self.hparams.head_init == "mean_shape" and not self._head_started:
-            dm = self.trainer.datamodule
+        if stage != "fit":
+            return
+        dm = self.trainer.datamodule
+        if hasattr(dm, "check_features"):
+            dm.check_features(self.net, self.hparams.frozen_blocks)
+        if self.hparams.feature_scale == "auto" and not self._scaled:
+            self._scaled = True
+            std = self.pooled_std(dm.first_train_batches(SCALE_FRAMES))
+            self.net.feature_scale.fill_(1.0 / std)
+            self.net.init += f"; feature_scale 1/{std:.4g} (pool5 std of {SCALE_FRAMES} training frames)"
+            self.hparams["init"] = self.net.init
+        if self.hparams.head_init == "mean_shape" and not self._head_started:
             if not hasattr(dm, "mean_train_midline"):
                 raise ValueError("head_init=mean_shape needs a datamodule with mean_train_midline() (data=strip)")
             self.net.start_at_shape(dm.mean_train_midline())
             self._head_started = True
             self.net.init += "; output layer started at the mean training midline"
             self.hparams["init"] = self.net.init
+
+    @torch.no_grad()
+    def pooled_std(self, batches) -> float:
+        """The std of the unscaled pool5 features over ``batches`` (fp32)."""
+        out = []
+        for batch in batches:
+            out.append(self.net.pooled(self._input(batch), self._start_of(batch)).float() / self.net.feature_scale)
+        std = float(torch.cat(out).std())
+        if not std > 0:
+            raise ValueError(f"feature_scale=auto: the pool5 features of the first training frames have std {std}")
+        return std
 
     def on_fit_start(self) -> None:
         print(f"FoldNet initialisation: {self.net.init}")  # loud, also in the checkpoint's hyper_parameters
@@ -64,21 +112,43 @@ class FoldNetModule(StepsModule):
         checkpoint["laundrylab"] = {**info, "model": "foldnet", "init": self.net.init}
         super().on_save_checkpoint(checkpoint)  # last: the state_dict's hash
 
-    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
-        x = preprocess(rgb, self.net.input_size, self.net.convention)
+    def configure_optimizers(self):
+        convs = [p for p in self.net.features.parameters() if p.requires_grad]
+        dense = list(self.net.head.parameters())
+        groups = [{"params": dense, "lr": self.hparams.lr}]
+        if convs:
+            groups.append({"params": convs, "lr": self.hparams.conv_lr or self.hparams.lr})
+        return torch.optim.Adam(groups, lr=self.hparams.lr)
+
+    def _start_of(self, batch: dict) -> int:
+        return self.hparams.frozen_blocks if "features" in batch else 0
+
+    def _input(self, batch: dict) -> torch.Tensor:
+        if "features" in batch:
+            x = batch["features"].float()
+        else:
+            x = preprocess(batch["rgb"], self.net.input_size, self.net.convention)
         if self.hparams.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
-        return self.net(x)
+        return x
+
+    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        return self.net(self._input({"rgb": rgb}))
 
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
-        pred = self(batch["rgb"])
+        net = self.net
+        hidden = net.hidden(net.pooled(self._input(batch), self._start_of(batch)))
+        pred = net.head[3](hidden).view(-1, *batch["midline"].shape[1:])
         truth = batch["midline"].to(pred.dtype)
         loss = nn.functional.mse_loss(pred, truth)
         n = len(truth)
         # under DDP every logged number is the mean over all ranks' batches (one scalar all-reduce a
         # step next to the gradients' all-reduce)
         self.log(f"{stage}/loss", loss, prog_bar=stage != "test", on_epoch=True, on_step=stage == "train", batch_size=n, sync_dist=True)
-        if stage != "train":
+        if stage == "train":
+            dead = (hidden.detach().amax(0) <= 0).float().mean()
+            self.log("train/dead_relu", dead, on_epoch=True, on_step=False, batch_size=n, sync_dist=True)
+        else:
             self.log(f"{stage}/mean_error_m", mean_point_error(pred.float(), truth.float()).mean(), on_epoch=True, batch_size=n,
                      sync_dist=True)  # fmt: skip
         return loss

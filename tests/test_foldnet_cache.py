@@ -1,0 +1,159 @@
+"""FoldNet's frozen blocks, their cached output, the feature scale, and the frame protocol."""
+
+from __future__ import annotations
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from datasets import strip_features
+from datasets.splits import FRAME_TEST_FRAMES, frame_split, load_split, split_path
+from models.foldnet import FoldNet, preprocess
+from tests.conftest import compose_train
+
+SMALL = ["data.num_workers=0", "data.batch_size=4", "model.net.input_size=64", "trainer.enable_progress_bar=false"]
+
+
+def test_blocks_split_the_net_where_its_pools_are_and_the_feature_scale_travels_in_the_state_dict():
+    torch.manual_seed(0)
+    net = FoldNet(input_size=64).eval()
+    assert [net.block_end(k) for k in range(6)] == [0, 5, 10, 17, 24, 31]
+    assert net.block_shape(4) == (512, 4, 4) and FoldNet().block_shape(4) == (512, 14, 14)
+    x = torch.randn(2, 3, 64, 64)
+    with torch.no_grad():
+        for k in range(6):
+            torch.testing.assert_close(net.forward_from(net.features[: net.block_end(k)](x), k), net(x))
+        base = net(x)
+        net.feature_scale.fill_(0.5)
+        assert not torch.allclose(net(x), base)
+    state = net.state_dict()
+    assert float(state["feature_scale"]) == 0.5
+    other = FoldNet(input_size=64)
+    other.load_state_dict(state)
+    assert float(other.feature_scale) == 0.5
+    del state["feature_scale"]  # a checkpoint from before the scale: trained unscaled
+    other.load_state_dict(state)
+    assert float(other.feature_scale) == 1.0
+    with pytest.raises(ValueError, match="block must be an integer in 0..5"):
+        net.block_end(6)
+
+
+@pytest.fixture(scope="module")
+def cache(tiny_strip, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cache") / "b3.h5"
+    strip_features.write_cache(tiny_strip, 3, out, pretrained=None, input_size=64, precision="fp32", batch=8, log=lambda _: None)
+    return out
+
+
+def test_the_cache_holds_the_frozen_blocks_output_row_for_row(tiny_strip, cache):
+    torch.manual_seed(0)
+    net = FoldNet(input_size=64).eval()
+    with h5py.File(cache) as f, h5py.File(tiny_strip) as s:
+        feats = f["features"]
+        assert feats.shape == (s["rgb"].shape[0], 256, 8, 8) and feats.dtype == np.float16
+        rows = [0, 37, len(feats) - 1]
+        with torch.no_grad():
+            want = net.features[:17](preprocess(torch.from_numpy(s["rgb"][rows]), 64, net.convention)).numpy()
+        np.testing.assert_allclose(feats[rows].astype(np.float32), want, rtol=2e-3, atol=2e-3 * float(np.abs(want).max()))
+        assert f.attrs["blocks"] == 3 and f.attrs["precision"] == "fp32"
+        assert f.attrs["weights_sha256"] == strip_features.prefix_sha256(net, 3)
+        assert json.loads(f.attrs["init_info"]) == {"source": "kaiming"} and f.attrs["source_rows"] == len(feats)
+
+
+def test_a_killed_cache_run_continues_to_the_same_bytes_and_a_wrong_cache_is_refused(tiny_strip, cache, tmp_path, monkeypatch):
+    out = tmp_path / "b3.h5"
+    real = strip_features._compute
+    calls = []
+
+    def dies_after_one(*args, **kwargs):
+        if calls:
+            raise KeyboardInterrupt  # a kill between parts
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(strip_features, "PART_ROWS", 124)
+    monkeypatch.setattr(strip_features, "_compute", dies_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        strip_features.write_cache(tiny_strip, 3, out, pretrained=None, input_size=64, precision="fp32", batch=8, log=lambda _: None)
+    assert not out.exists() and len(list((tmp_path / "b3.h5.parts").glob("part-*.h5"))) == 1
+    monkeypatch.setattr(strip_features, "_compute", real)
+    strip_features.write_cache(tiny_strip, 3, out, pretrained=None, input_size=64, precision="fp32", batch=8, log=lambda _: None)
+    assert not (tmp_path / "b3.h5.parts").exists()
+    with h5py.File(out) as a, h5py.File(cache) as b:
+        assert np.array_equal(a["features"][:], b["features"][:])  # parts of 124 rows or 1,004: the same rows
+    net = FoldNet(input_size=64)  # another Kaiming draw: other weights
+    with pytest.raises(ValueError, match="weights_sha256"):
+        strip_features.check_cache(cache, strip_features.expected_attrs(tiny_strip, net, 3, "fp32"))
+    torch.manual_seed(0)
+    net = FoldNet(input_size=64)
+    with pytest.raises(ValueError, match="blocks=3, this run needs blocks=2"):
+        strip_features.check_cache(cache, strip_features.expected_attrs(tiny_strip, net, 2, "fp32"))
+    with pytest.raises(FileNotFoundError, match="python -m datasets.strip_features"):
+        strip_features.check_cache(tmp_path / "none.h5", strip_features.expected_attrs(tiny_strip, net, 3, "fp32"))
+    assert strip_features.main([str(tiny_strip), "--blocks", "7"]) == 2
+
+
+def _train(tiny_strip, out, *extra):
+    from train import train
+
+    cfg = compose_train(["experiment=foldnet", f"data.path={tiny_strip}", f"output_dir={out}", "trainer.limit_val_batches=2", "test=false",
+                         "data.frames_per_epoch=8", "trainer.max_steps=2", "model.net.pretrained=null", "model.frozen_blocks=3",
+                         "model.channels_last=false", *SMALL, *extra])  # fmt: skip
+    metrics = train(cfg)["metrics"]
+    ckpt = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    return metrics, ckpt
+
+
+def test_frozen_blocks_train_from_the_cache_as_from_the_pixels(tiny_strip, cache, tmp_path):
+    m_pix, pix = _train(tiny_strip, tmp_path / "pix")
+    m_feat, feat = _train(tiny_strip, tmp_path / "feat", f"data.features={cache}")
+    assert feat["laundrylab"]["features"]["blocks"] == 3 and "features" not in pix["laundrylab"]
+    torch.manual_seed(0)
+    init = FoldNet(input_size=64).state_dict()
+    for k, v in pix["state_dict"].items():
+        name = k.removeprefix("net.")
+        if name.startswith("features.") and int(name.split(".")[1]) < 17:
+            assert torch.equal(v, init[name]) and torch.equal(v, feat["state_dict"][k]), k  # frozen
+        elif v.is_floating_point() and v.ndim:
+            # fp16 cache vs fp32 pixels: Adam's first steps are about lr * sign(gradient), so a
+            # gradient that rounding flips moves its weight up to 2 lr a step the other way; the
+            # rest agree (a cache of other rows or other weights would move most weights apart)
+            d = (feat["state_dict"][k] - v).abs()
+            assert float(d.max()) <= 2 * 2 * 1e-4 * 1.02 and float((d > 1.5e-4).float().mean()) < 0.03, k
+    assert not torch.equal(pix["state_dict"]["net.features.17.weight"], init["features.17.weight"])  # block 4 trains
+    assert abs(m_feat["val/mean_error_m"] - m_pix["val/mean_error_m"]) < 1e-2 * m_pix["val/mean_error_m"]
+    assert 0.0 <= m_pix["train/dead_relu"] <= 1.0
+    with pytest.raises(ValueError, match="needs model.frozen_blocks >= 1"):
+        _train(tiny_strip, tmp_path / "bad", f"data.features={cache}", "model.frozen_blocks=0")
+
+
+def test_feature_scale_auto_is_one_over_the_pool5_std_of_training_frames(tiny_strip, tmp_path):
+    from datasets.strip_datamodule import StripDataModule
+
+    m, ckpt = _train(tiny_strip, tmp_path / "auto", "model.feature_scale=auto", "trainer.max_steps=1")
+    assert "feature_scale 1/" in ckpt["laundrylab"]["init"]
+    torch.manual_seed(0)
+    net = FoldNet(input_size=64).eval()
+    dm = StripDataModule(str(tiny_strip), batch_size=4)
+    with torch.no_grad():
+        pooled = torch.cat([net.pooled(preprocess(b["rgb"], 64, net.convention)) for b in dm.first_train_batches(64)])
+    assert float(ckpt["state_dict"]["net.feature_scale"]) == pytest.approx(1.0 / float(pooled.std()), rel=1e-4)
+
+
+def test_the_frame_protocol_draws_the_thesis_s_5712_test_frames_at_random(tiny_strip):
+    big = frame_split(29_116)
+    assert len(big["test"]) == FRAME_TEST_FRAMES and len(big["val"]) == round(0.2 * (29_116 - FRAME_TEST_FRAMES))
+    parts = load_split(tiny_strip, "frame")
+    n = sum(len(v) for v in parts.values())
+    assert len(parts["test"]) == round(0.2 * n) and split_path(tiny_strip, "frame").exists()
+    assert len(np.unique(np.concatenate(list(parts.values())))) == n
+    with h5py.File(tiny_strip) as f:
+        traj = f["trajectory"][:]
+    assert set(traj[parts["test"]]) & set(traj[parts["train"]])  # frames, not trajectories: strips on both sides
+    assert np.array_equal(load_split(tiny_strip, "frame")["test"], parts["test"])
+    assert not np.array_equal(np.sort(load_split(tiny_strip)["test"]), parts["test"])
+    with pytest.raises(ValueError, match="protocol must be one of"):
+        load_split(tiny_strip, "random")
