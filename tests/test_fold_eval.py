@@ -41,9 +41,23 @@ def test_evaluate_task_fold_writes_the_report(tiny_strip, tmp_path):
     ckpt = tmp_path / "foldnet.ckpt"
     torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
                 "hyper_parameters": {"input_size": 64, "init": net.init}}, ckpt)  # fmt: skip
+    frame_ckpt = tmp_path / "foldnet_frame.ckpt"
+    torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}, "laundrylab": {"protocol": "frame"},
+                "hyper_parameters": {"input_size": 64, "init": net.init}}, frame_ckpt)  # fmt: skip
     out = tmp_path / "report"
-    run(compose_evaluate("fold", out, f"foldnet={ckpt}", f"data_file={tiny_strip}", "grid=4"))
+    with pytest.raises(ValueError, match="trained under the frame protocol"):
+        run(compose_evaluate("fold", tmp_path / "wrong", f"foldnet={frame_ckpt}", f"data_file={tiny_strip}"))
+    run(compose_evaluate("fold", out, f"foldnet={ckpt}", f"foldnet_frame={frame_ckpt}", f"data_file={tiny_strip}", "grid=2"))
     m = json.loads((out / "metrics.json").read_text())
+    traj, frame = m["protocols"]["trajectory"], m["protocols"]["frame"]
+    assert traj["mean_error_m"] == m["mean_error_m"] and traj["protocol"] == "trajectory" and frame["protocol"] == "frame"
+    for p in (traj, frame):
+        assert p["num_test"] == sum(b["num"] for b in p["by_distance_m"]) and p["baseline_path_frame_m"] > 0
+        assert p["baseline_mean_shape_m"] == p["baselines"]["mean_shape"]["mean_m"]
+        errs = {k: [p["extremes"][k][0], p["extremes"][k][-1]] for k in ("best", "median", "worst")}
+        assert len(p["extremes"]["worst"]) == 4 and errs
+    assert frame["num_test"] == round(0.2 * 496) and set(frame["test_trajectories"]) > set(traj["test_trajectories"])
+    assert [s["what"].endswith(f"{p} protocol") for s, p in zip(m["summary"], ("trajectory", "frame"))] == [True, True]
     assert m["num_test"] == sum(b["num"] for b in m["by_frame"]) == sum(s["num"] for s in m["by_path_type"].values()) > 0
     assert 0 < m["mean_error_m"] and m["baseline_mean_error_m"] > 0 and m["thesis"]["mean_error_m"] == 0.008
     assert sum(b["num"] for b in m["by_elevation_deg"]) == m["num_test"] == sum(b["num"] for b in m["by_azimuth_deg"])
@@ -51,6 +65,7 @@ def test_evaluate_task_fold_writes_the_report(tiny_strip, tmp_path):
     # a hand-saved checkpoint has no training record: the report says it was not trained on this file
     assert m["trained_on_this_file"] is False and m["training"]["epoch"] is None and m["data_fingerprint"]
     assert "NOT the file it was trained on" in (out / "tables.md").read_text()
-    for f in ("index.html", "tables.md", "breakdown.png", "test_frames.png", "run.json"):
+    assert "Eq. 7.8 by test protocol" in (out / "tables.md").read_text()
+    for f in ("index.html", "tables.md", "breakdown.png", "test_frames_trajectory.png", "test_frames_frame.png", "run.json"):
         assert (out / f).exists(), f
     assert rebuild(out)["headline"] == m["summary"]  # make report rebuilds it from metrics.json

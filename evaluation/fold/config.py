@@ -9,18 +9,22 @@ from evaluation.config import EvaluateConfig, check_base, require
 
 @dataclass
 class FoldEvaluateConfig(EvaluateConfig):
-    """``foldnet`` a FoldNet checkpoint; ``data_file`` a strip set with its saved
-    trajectory-level split (the test trajectories are scored); ``batch_size`` frames per
-    forward pass; ``grid`` test frames drawn with the predicted and true midlines."""
+    """``foldnet`` a FoldNet checkpoint trained under the ``trajectory`` protocol (scored on the
+    test trajectories of the saved split; null: none), ``foldnet_frame`` one trained under the
+    ``frame`` protocol (scored on its 5,712 random test frames; null: none); at least one.
+    ``data_file`` a strip set; ``batch_size`` frames per forward pass; ``grid`` test frames per
+    row of the best / median / worst grid (figure 7.13), per protocol (0: none)."""
 
     task: str = "fold"
-    foldnet: str = "runs/foldnet/checkpoints/best.ckpt"
+    foldnet: str | None = "runs/foldnet/checkpoints/best.ckpt"
+    foldnet_frame: str | None = None
     data_file: str = "data/strip.h5"
     batch_size: int = 32
-    grid: int = 8
+    grid: int = 4
 
 
 def check(cfg) -> None:
     check_base(cfg, FoldEvaluateConfig)
     require(cfg.batch_size >= 1, "batch_size", ">= 1", cfg.batch_size)
     require(cfg.grid >= 0, "grid", ">= 0", cfg.grid)
+    require(bool(cfg.foldnet or cfg.foldnet_frame), "foldnet", "a checkpoint (or foldnet_frame one)", cfg.foldnet)

@@ -12,6 +12,7 @@ THESIS = {"mean_error_m": 0.008, "std_m": 0.0037, "best_m": [0.002, 0.003], "wor
 FRAME_BINS = (0, 50, 100, 150, 200, 251)
 ELEVATION_BINS = (0.0, 30.0, 45.0, 60.0, 75.0, 90.1)  # degrees above the table
 AZIMUTH_BINS = (-180.0, -90.0, 0.0, 90.0, 180.1)  # degrees about the strip's z axis
+DISTANCE_BINS = (0.0, 0.6, 0.7, 0.8, 10.0)  # m, camera to its target (the thesis: closer cameras do best)
 
 
 def point_error(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -49,3 +50,12 @@ def baselines(train_mid: np.ndarray, train_type: np.ndarray, train_frame: np.nda
     cond = np.stack([per[(t, f)] for t, f in zip(test_type.tolist(), test_frame.tolist())])
     return {"mean_shape": summary(point_error(np.broadcast_to(mean, test_mid.shape), test_mid)),
             "mean_shape_per_path_type_and_frame": summary(point_error(cond, test_mid))}  # fmt: skip
+
+
+def extremes(err: np.ndarray, k: int) -> dict[str, list[int]]:
+    """Indices into ``err`` of the ``k`` best, the ``k`` around the median and the ``k`` worst
+    frames (figure 7.13's kind of grid), each in increasing error."""
+    order = np.argsort(np.asarray(err, float), kind="stable")
+    k = min(k, len(order))
+    mid = max(0, len(order) // 2 - k // 2)
+    return {"best": order[:k].tolist(), "median": order[mid : mid + k].tolist(), "worst": order[len(order) - k :].tolist()}

@@ -1,6 +1,10 @@
-"""FoldNet on the test trajectories of a strip set: every test frame predicted, its eq. 7.8
-error with what the frame shows (path type, frame index, camera viewpoint), the mean-shape
-baselines from the training split, then the report. Midlines in metres, strip frame."""
+"""FoldNet on the test frames of a strip set, under one or both test protocols
+(`datasets.splits.PROTOCOLS`: ``trajectory``, whole held-out strips; ``frame``, 5,712 random
+frames, our reading of the thesis), each with the model trained on that protocol's training
+part: every test frame predicted, its eq. 7.8 error with what the frame shows (path type,
+frame index, camera elevation, azimuth and distance), the mean-shape baselines from that
+protocol's training part, the best, median and worst frames (figure 7.13), then the report.
+Midlines in metres, strip frame."""
 
 from __future__ import annotations
 
@@ -25,12 +29,12 @@ def _predict(est, rgb: np.ndarray) -> np.ndarray:
         return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).float().numpy()
 
 
-def predict_test(est, path: Path, batch_size: int) -> dict:
-    """The test frames' rows, predictions and labels, with their path type, frame index and
-    camera elevation and azimuth (degrees)."""
-    rows = StripDataset(path, split="test").indices
+def predict_test(est, path: Path, batch_size: int, protocol: str = "trajectory") -> dict:
+    """The test frames' rows, predictions and labels, with their path type, frame index,
+    camera elevation and azimuth (degrees) and distance (m)."""
+    rows = StripDataset(path, split="test", protocol=protocol).indices
     if not len(rows):
-        raise ValueError(f"{path}: its saved split has no test trajectory")
+        raise ValueError(f"{path}: its saved {protocol} split has no test frame")
     preds, truth = [], []
     with h5py.File(path, "r") as f:
         for i in range(0, len(rows), batch_size):
@@ -40,12 +44,13 @@ def predict_test(est, path: Path, batch_size: int) -> dict:
         info = {k: f[k][rows.tolist()] for k in ("path_type", "frame", "trajectory")}
         info["elevation_deg"] = f["params/camera_elevation_deg"][rows.tolist()]
         info["azimuth_deg"] = f["params/camera_azimuth_deg"][rows.tolist()]
+        info["distance_m"] = f["params/camera_distance"][rows.tolist()]
     return {"rows": rows, "pred": np.concatenate(preds), "truth": np.concatenate(truth), **info}
 
 
-def train_shapes(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def train_shapes(path: Path, protocol: str = "trajectory") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The training split's midlines (N, 241, 3) m, path types and frame indices."""
-    rows = StripDataset(path, split="train").indices.tolist()
+    rows = StripDataset(path, split="train", protocol=protocol).indices.tolist()
     with h5py.File(path, "r") as f:
         return f["midline"][rows], f["path_type"][rows], f["frame"][rows]
 
@@ -62,9 +67,12 @@ def compute(t: dict, train: tuple) -> dict:
     m["by_frame"] = fm.by_bins(err, t["frame"], fm.FRAME_BINS)
     m["by_elevation_deg"] = fm.by_bins(err, t["elevation_deg"], fm.ELEVATION_BINS)
     m["by_azimuth_deg"] = fm.by_bins(err, t["azimuth_deg"], fm.AZIMUTH_BINS)
+    m["by_distance_m"] = fm.by_bins(err, t["distance_m"], fm.DISTANCE_BINS)
     base = fm.baselines(*train, t["truth"], t["path_type"], t["frame"])
     m["baselines"] = base
-    m["baseline_mean_error_m"] = base["mean_shape"]["mean_m"]
+    m["baseline_mean_error_m"] = m["baseline_mean_shape_m"] = base["mean_shape"]["mean_m"]
+    m["baseline_path_frame_m"] = base["mean_shape_per_path_type_and_frame"]["mean_m"]
+    m["extremes"] = {k: [int(t["rows"][i]) for i in v] for k, v in fm.extremes(err, 4).items()}
     m["thesis"] = fm.THESIS
     return m
 
@@ -82,6 +90,7 @@ def provenance(ckpt: Path, data: Path) -> dict:
 
     raw, _, hp = read_checkpoint(ckpt, "FoldNet")
     info = raw.get("laundrylab", {})
+    protocol = info.get("protocol", "trajectory")  # checkpoints from before the frame protocol
     with h5py.File(data, "r") as f:
         fp = fingerprint(f)
         pictures = json.loads(f.attrs.get("backgrounds", "[]"))
@@ -89,32 +98,56 @@ def provenance(ckpt: Path, data: Path) -> dict:
         q = OmegaConf.select(stored, "dataset.photo_probability", default=None)
     training = {"epoch": raw.get("epoch"), "global_step": raw.get("global_step"), "lr": hp.get("lr"),
                 "batch_norm": bool(hp.get("batch_norm", False)), "head_init": str(hp.get("head_init", "kaiming")),
-                "dataset_fingerprint": info.get("dataset_fingerprint")}  # fmt: skip
+                "dataset_fingerprint": info.get("dataset_fingerprint"), "protocol": protocol,
+                "frozen_blocks": int(hp.get("frozen_blocks", 0)), "conv_lr": hp.get("conv_lr"),
+                "feature_scale": hp.get("feature_scale")}  # fmt: skip
     return {"training": training, "data_fingerprint": fp, "trained_on_this_file": info.get("dataset_fingerprint") == fp,
             "background_pictures": pictures, "photo_probability": (0.0 if not pictures else q)}  # fmt: skip
 
 
+def evaluate_protocol(ckpt: Path, data: Path, protocol: str, batch_size: int) -> tuple[dict, dict]:
+    """One protocol's metrics (`compute` plus provenance) and its test predictions. ValueError
+    when the checkpoint was trained under another protocol (its training frames would hold
+    this protocol's test frames)."""
+    from pipelines.fold import StripStateEstimator
+
+    prov = provenance(ckpt, data)
+    trained = prov["training"]["protocol"]
+    if trained != protocol:
+        raise ValueError(f"{ckpt}: trained under the {trained} protocol; the {protocol} protocol's test frames may be among its "
+                         f"training frames (give it as {'foldnet' if trained == 'trajectory' else 'foldnet_frame'}=)")  # fmt: skip
+    est = StripStateEstimator.from_checkpoint(ckpt)
+    t = predict_test(est, data, batch_size, protocol)
+    m = compute(t, train_shapes(data, protocol))
+    m.update(protocol=protocol, foldnet=str(ckpt), initialisation=est.net.init, input_size=est.net.input_size, **prov)
+    return m, t
+
+
 def run(cfg):
-    """Evaluate ``cfg.foldnet`` on the test trajectories of ``cfg.data_file``; write the report."""
+    """Evaluate ``cfg.foldnet`` (trajectory protocol) and ``cfg.foldnet_frame`` (frame protocol)
+    on the test frames of ``cfg.data_file``; write the report. metrics.json: ``protocols`` holds
+    each protocol's numbers; the top level repeats the first given (trajectory's if given)."""
     from omegaconf import OmegaConf
 
     from evaluation.fold import report
     from evaluation.fold.config import check
     from evaluation.harness import claim, write_run
-    from pipelines.fold import StripStateEstimator
 
     check(cfg)
     claim(Path(cfg.out), 'fold')
     t0 = time.perf_counter()
-    est = StripStateEstimator.from_checkpoint(cfg.foldnet)
     data = Path(cfg.data_file)
-    t = predict_test(est, data, cfg.batch_size)
-    m = compute(t, train_shapes(data))
-    m.update(data=str(data), foldnet=str(cfg.foldnet), initialisation=est.net.init, input_size=est.net.input_size,
-             **provenance(Path(cfg.foldnet), data))  # fmt: skip
+    given = [(p, c) for p, c in (("trajectory", cfg.foldnet), ("frame", cfg.foldnet_frame)) if c]
+    protocols, preds = {}, {}
+    for protocol, ckpt in given:
+        protocols[protocol], preds[protocol] = evaluate_protocol(Path(ckpt), data, protocol, cfg.batch_size)
+    first = given[0][0]
+    m = {**protocols[first], "data": str(data), "protocols": protocols}
     out = Path(cfg.out)
     run = write_run(out, "fold", OmegaConf.to_container(cfg, resolve=True), time.perf_counter() - t0)
     if cfg.grid:
-        pick = np.random.default_rng(cfg.seed).choice(len(t["rows"]), size=min(cfg.grid, len(t["rows"])), replace=False)
-        report.grid_figure(data, t["rows"][np.sort(pick)], t["pred"][np.sort(pick)], out / "test_frames.png")
+        for protocol, t in preds.items():
+            rows = [r for k in ("best", "median", "worst") for r in protocols[protocol]["extremes"][k][: cfg.grid]]
+            at = {int(r): i for i, r in enumerate(t["rows"])}
+            report.grid_figure(data, np.array(rows), t["pred"][[at[r] for r in rows]], out / f"test_frames_{protocol}.png", cols=cfg.grid)
     return report.build(out, m, run)
