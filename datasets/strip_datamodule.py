@@ -44,17 +44,21 @@ class StripDataModule(SplitDataModule):
             if not len(StripDataset(self.path, split=part, protocol=self.protocol)):
                 raise ValueError(f"{self.path}: its saved {self.protocol} split has no {part} frame; FoldNet needs train and val frames")
 
-    def check_features(self, net, frozen_blocks: int) -> None:
-        """ValueError unless the feature cache (if any) holds the output of ``net``'s first
-        ``frozen_blocks`` blocks, as initialised, over this file (`datasets.strip_features`)."""
+    def check_features(self, net, frozen_blocks: int) -> int:
+        """The blocks the feature cache (if any; else 0) ran: ValueError unless it holds the
+        output of ``net``'s first k <= ``frozen_blocks`` blocks, as initialised, over this file
+        (`datasets.strip_features`)."""
         if self.features is None:
-            return
+            return 0
         from datasets.strip_features import check_cache, expected_attrs
 
-        if frozen_blocks < 1:
-            raise ValueError(f"data.features={self.features} needs model.frozen_blocks >= 1 (the blocks the cache ran), "
-                             f"got {frozen_blocks}")  # fmt: skip
-        check_cache(self.features, expected_attrs(self.path, net, frozen_blocks, "bf16"))
+        with h5py.File(self.features, "r") as f:
+            blocks = int(f.attrs.get("blocks", 0))
+        if not 1 <= blocks <= frozen_blocks:
+            raise ValueError(f"data.features={self.features} holds block {blocks}'s output: needs model.frozen_blocks >= {max(blocks, 1)} "
+                             f"(blocks the cache ran are not trained), got {frozen_blocks}")  # fmt: skip
+        check_cache(self.features, expected_attrs(self.path, net, blocks, "bf16"))
+        return blocks
 
     def provenance(self) -> dict:
         """What the model was trained on: the file, its content fingerprint, the code, the

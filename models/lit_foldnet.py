@@ -14,7 +14,7 @@ initialisation's provenance (``init``, ``init_info``).
 Options (ours; the thesis fine-tunes every layer at one learning rate):
 
 - ``frozen_blocks`` k in 0..5: the convolutions of blocks 1..k keep their initial weights (not
-  in the optimiser). With a feature cache of block k's output the frozen blocks never run.
+  in the optimiser). With a feature cache of block j <= k's output blocks 1..j never run.
 - ``conv_lr``: the learning rate of the trained convolutions (None: ``lr``, as the dense layers).
 - ``feature_scale``: ``auto`` sets `FoldNet.feature_scale` to 1 / std of the pool5 features of
   the first `SCALE_FRAMES` training frames (in the split's order) before training starts (a
@@ -68,6 +68,7 @@ class FoldNetModule(StepsModule):
             p.requires_grad_(False)
         self._head_started = False
         self._scaled = False
+        self.cache_blocks = frozen_blocks  # the blocks a batch's ``features`` went through (the datamodule's cache says)
         if channels_last:
             self.net.to(memory_format=torch.channels_last)
 
@@ -77,7 +78,7 @@ class FoldNetModule(StepsModule):
             return
         dm = self.trainer.datamodule
         if hasattr(dm, "check_features"):
-            dm.check_features(self.net, self.hparams.frozen_blocks)
+            self.cache_blocks = dm.check_features(self.net, self.hparams.frozen_blocks)
         if self.hparams.feature_scale == "auto" and not self._scaled:
             self._scaled = True
             std = self.pooled_std(dm.first_train_batches(SCALE_FRAMES))
@@ -121,7 +122,7 @@ class FoldNetModule(StepsModule):
         return torch.optim.Adam(groups, lr=self.hparams.lr)
 
     def _start_of(self, batch: dict) -> int:
-        return self.hparams.frozen_blocks if "features" in batch else 0
+        return self.cache_blocks if "features" in batch else 0
 
     def _input(self, batch: dict) -> torch.Tensor:
         if "features" in batch:

@@ -126,8 +126,12 @@ def test_frozen_blocks_train_from_the_cache_as_from_the_pixels(tiny_strip, cache
     assert not torch.equal(pix["state_dict"]["net.features.17.weight"], init["features.17.weight"])  # block 4 trains
     assert abs(m_feat["val/mean_error_m"] - m_pix["val/mean_error_m"]) < 1e-2 * m_pix["val/mean_error_m"]
     assert 0.0 <= m_pix["train/dead_relu"] <= 1.0
-    with pytest.raises(ValueError, match="needs model.frozen_blocks >= 1"):
-        _train(tiny_strip, tmp_path / "bad", f"data.features={cache}", "model.frozen_blocks=0")
+    _, deeper = _train(tiny_strip, tmp_path / "b4", f"data.features={cache}", "model.frozen_blocks=4", "trainer.max_steps=1")
+    for k in ("features.17.weight", "features.21.bias"):  # block 4, frozen, runs on the block-3 cache
+        assert torch.equal(deeper["state_dict"][f"net.{k}"], init[k]), k
+    assert not torch.equal(deeper["state_dict"]["net.features.24.weight"], init["features.24.weight"])
+    with pytest.raises(ValueError, match="needs model.frozen_blocks >= 3"):
+        _train(tiny_strip, tmp_path / "bad", f"data.features={cache}", "model.frozen_blocks=2")
 
 
 def test_feature_scale_auto_is_one_over_the_pool5_std_of_training_frames(tiny_strip, tmp_path):
