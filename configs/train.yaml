@@ -31,7 +31,7 @@ hydra:
 
       Options:
         experiment=NAME            hangnet_classification | hangnet_regression | hangnet_trajectory |
-                                   foldnet | foldnet_cpu | fold_policy   (sets data, model, trainer)
+                                   foldnet | foldnet_cpu | foldnet_hed_cached | fold_policy
         data.path=FILE.h5          the dataset (default data/hanging.h5 or data/strip.h5)
         trainer=cpu|gpu|ddp        trainer.max_epochs=E trainer.devices=N trainer.accelerator=cpu|gpu
         run_name=NAME              output_dir=DIR (default runs/<run_name>)

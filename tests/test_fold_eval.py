@@ -47,9 +47,13 @@ def test_evaluate_task_fold_writes_the_report(tiny_strip, tmp_path):
     out = tmp_path / "report"
     with pytest.raises(ValueError, match="trained under the frame protocol"):
         run(compose_evaluate("fold", tmp_path / "wrong", f"foldnet={frame_ckpt}", f"data_file={tiny_strip}"))
-    run(compose_evaluate("fold", out, f"foldnet={ckpt}", f"foldnet_frame={frame_ckpt}", f"data_file={tiny_strip}", "grid=2"))
+    run(compose_evaluate("fold", out, f"foldnet={ckpt}", f"foldnet_frame={frame_ckpt}", f"data_file={tiny_strip}", "grid=2",
+                         "precision=bf16", "precision_check=10"))  # fmt: skip
     m = json.loads((out / "metrics.json").read_text())
     traj, frame = m["protocols"]["trajectory"], m["protocols"]["frame"]
+    check = traj["precision_check"]
+    assert traj["precision"] == "bf16" and check["frames"] == 10 and check["max_point_shift_m"] > 0
+    assert check["mean_error_fp32_m"] == pytest.approx(check["mean_error_m"], rel=0.05)
     assert traj["mean_error_m"] == m["mean_error_m"] and traj["protocol"] == "trajectory" and frame["protocol"] == "frame"
     for p in (traj, frame):
         assert p["num_test"] == sum(b["num"] for b in p["by_distance_m"]) and p["baseline_path_frame_m"] > 0

@@ -13,7 +13,10 @@ class FoldEvaluateConfig(EvaluateConfig):
     test trajectories of the saved split; null: none), ``foldnet_frame`` one trained under the
     ``frame`` protocol (scored on its 5,712 random test frames; null: none); at least one.
     ``data_file`` a strip set; ``batch_size`` frames per forward pass; ``grid`` test frames per
-    row of the best / median / worst grid (figure 7.13), per protocol (0: none)."""
+    row of the best / median / worst grid (figure 7.13), per protocol (0: none).
+    ``precision``: ``fp32`` (the exported model's) or ``bf16`` (CPU autocast, about 4x faster
+    at 224 px); with bf16, ``precision_check`` test frames are predicted in fp32 too and the
+    report gives both errors on them."""
 
     task: str = "fold"
     foldnet: str | None = "runs/foldnet/checkpoints/best.ckpt"
@@ -21,10 +24,14 @@ class FoldEvaluateConfig(EvaluateConfig):
     data_file: str = "data/strip.h5"
     batch_size: int = 32
     grid: int = 4
+    precision: str = "fp32"
+    precision_check: int = 200
 
 
 def check(cfg) -> None:
     check_base(cfg, FoldEvaluateConfig)
     require(cfg.batch_size >= 1, "batch_size", ">= 1", cfg.batch_size)
     require(cfg.grid >= 0, "grid", ">= 0", cfg.grid)
+    require(cfg.precision in ("fp32", "bf16"), "precision", "fp32 or bf16", cfg.precision)
+    require(cfg.precision_check >= 0, "precision_check", ">= 0", cfg.precision_check)
     require(bool(cfg.foldnet or cfg.foldnet_frame), "foldnet", "a checkpoint (or foldnet_frame one)", cfg.foldnet)

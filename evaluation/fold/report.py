@@ -40,6 +40,15 @@ def _provenance_note(m: dict) -> str:
             f" test file: {same}; backgrounds: {bg}.")
 
 
+def _precision_note(m: dict) -> str:
+    if m.get("precision", "fp32") == "fp32":
+        return ""
+    c = m.get("precision_check")
+    tail = "" if not c else (f" On {c['frames']} of the test frames fp32 gives {_mm(c['mean_error_fp32_m'])} mm against "
+                             f"{_mm(c['mean_error_m'])} mm (points up to {_mm(c['max_point_shift_m'])} mm apart).")  # fmt: skip
+    return f" Predicted under {m['precision']} autocast (the exported model runs fp32).{tail}"
+
+
 def _mm(v) -> str:
     return "" if v is None else f"{1000 * v:.1f}"
 
@@ -89,7 +98,7 @@ def tables(m: dict) -> list[Table]:
         b = m["baselines"][key]
         head.add([f"baseline: {name}", _mm(b["mean_m"]), _mm(b["std_m"]), _mm(b["best_m"]), _mm(b["worst_m"]), b["num"]])
     head.add(["thesis (its synthetic test set)", _mm(THESIS["mean_error_m"]), _mm(THESIS["std_m"]), "2-3", "30-40", 5712], emphasis=True)
-    head.note = f"Initialisation: {m['initialisation']}; input {m['input_size']} px." + _provenance_note(m)
+    head.note = f"Initialisation: {m['initialisation']}; input {m['input_size']} px." + _provenance_note(m) + _precision_note(m)
     out = [protocol_table(m), head] if "protocols" in m else [head]
     for name, p in _protocols(m).items():
         t = Table(["path type", "mean mm", "std mm", "frames"], title=f"By folding path ({name} protocol)")

@@ -18,18 +18,23 @@ from datasets.strip import StripDataset
 from evaluation.fold import metrics as fm
 
 
-def _predict(est, rgb: np.ndarray) -> np.ndarray:
+def _predict(est, rgb: np.ndarray, precision: str = "fp32") -> np.ndarray:
     """The estimator's network on frames of any size (as training sees them: `preprocess`
-    crops and scales); the robot-facing `StripStateEstimator.predict` takes 224 x 224 only."""
+    crops and scales); the robot-facing `StripStateEstimator.predict` takes 224 x 224 only.
+    ``precision``: ``fp32`` (as the exported ONNX model runs) or ``bf16`` (CPU autocast, about
+    4x faster here; the report says which and, with ``precision_check``, how far apart they are)."""
+    import contextlib
+
     import torch
 
     from models.foldnet import preprocess
 
-    with torch.no_grad():
+    ctx = torch.autocast("cpu", dtype=torch.bfloat16) if precision == "bf16" else contextlib.nullcontext()
+    with torch.no_grad(), ctx:
         return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).float().numpy()
 
 
-def predict_test(est, path: Path, batch_size: int, protocol: str = "trajectory") -> dict:
+def predict_test(est, path: Path, batch_size: int, protocol: str = "trajectory", precision: str = "fp32") -> dict:
     """The test frames' rows, predictions and labels, with their path type, frame index,
     camera elevation and azimuth (degrees) and distance (m)."""
     rows = StripDataset(path, split="test", protocol=protocol).indices
@@ -39,7 +44,7 @@ def predict_test(est, path: Path, batch_size: int, protocol: str = "trajectory")
     with h5py.File(path, "r") as f:
         for i in range(0, len(rows), batch_size):
             idx = rows[i : i + batch_size].tolist()
-            preds.append(_predict(est, f["rgb"][idx]))
+            preds.append(_predict(est, f["rgb"][idx], precision))
             truth.append(f["midline"][idx])
         info = {k: f[k][rows.tolist()] for k in ("path_type", "frame", "trajectory")}
         info["elevation_deg"] = f["params/camera_elevation_deg"][rows.tolist()]
@@ -105,7 +110,8 @@ def provenance(ckpt: Path, data: Path) -> dict:
             "background_pictures": pictures, "photo_probability": (0.0 if not pictures else q)}  # fmt: skip
 
 
-def evaluate_protocol(ckpt: Path, data: Path, protocol: str, batch_size: int) -> tuple[dict, dict]:
+def evaluate_protocol(ckpt: Path, data: Path, protocol: str, batch_size: int, precision: str = "fp32",
+                      precision_check: int = 0) -> tuple[dict, dict]:  # fmt: skip
     """One protocol's metrics (`compute` plus provenance) and its test predictions. ValueError
     when the checkpoint was trained under another protocol (its training frames would hold
     this protocol's test frames)."""
@@ -117,10 +123,25 @@ def evaluate_protocol(ckpt: Path, data: Path, protocol: str, batch_size: int) ->
         raise ValueError(f"{ckpt}: trained under the {trained} protocol; the {protocol} protocol's test frames may be among its "
                          f"training frames (give it as {'foldnet' if trained == 'trajectory' else 'foldnet_frame'}=)")  # fmt: skip
     est = StripStateEstimator.from_checkpoint(ckpt)
-    t = predict_test(est, data, batch_size, protocol)
+    t = predict_test(est, data, batch_size, protocol, precision)
     m = compute(t, train_shapes(data, protocol))
-    m.update(protocol=protocol, foldnet=str(ckpt), initialisation=est.net.init, input_size=est.net.input_size, **prov)
+    m.update(protocol=protocol, foldnet=str(ckpt), initialisation=est.net.init, input_size=est.net.input_size, precision=precision, **prov)
+    if precision != "fp32" and precision_check:
+        m["precision_check"] = _precision_check(est, data, t, precision_check, batch_size)
     return m, t
+
+
+def _precision_check(est, data: Path, t: dict, n: int, batch_size: int) -> dict:
+    """The first ``n`` test frames (every k-th, spread over the set) again in fp32: how far the
+    ``precision`` predictions are from fp32's, and both errors on those frames."""
+    pick = np.linspace(0, len(t["rows"]) - 1, min(n, len(t["rows"]))).round().astype(int)
+    pick = np.unique(pick)
+    with h5py.File(data, "r") as f:
+        rows = t["rows"][pick]
+        fp32 = np.concatenate([_predict(est, f["rgb"][rows[i : i + batch_size].tolist()]) for i in range(0, len(rows), batch_size)])
+    return {"frames": int(len(pick)), "max_point_shift_m": float(np.linalg.norm(fp32 - t["pred"][pick], axis=-1).max()),
+            "mean_error_m": float(fm.point_error(t["pred"][pick], t["truth"][pick]).mean()),
+            "mean_error_fp32_m": float(fm.point_error(fp32, t["truth"][pick]).mean())}  # fmt: skip
 
 
 def run(cfg):
@@ -140,7 +161,8 @@ def run(cfg):
     given = [(p, c) for p, c in (("trajectory", cfg.foldnet), ("frame", cfg.foldnet_frame)) if c]
     protocols, preds = {}, {}
     for protocol, ckpt in given:
-        protocols[protocol], preds[protocol] = evaluate_protocol(Path(ckpt), data, protocol, cfg.batch_size)
+        protocols[protocol], preds[protocol] = evaluate_protocol(Path(ckpt), data, protocol, cfg.batch_size, cfg.precision,
+                                                                 cfg.precision_check)  # fmt: skip
     first = given[0][0]
     m = {**protocols[first], "data": str(data), "protocols": protocols}
     out = Path(cfg.out)
