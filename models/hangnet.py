@@ -114,7 +114,9 @@ def model_card(net: HangNet, camera: dict | None, target_step: int | None = None
     """The exported HangNet's ``model.json``: what a robot integrator needs to feed it and read
     it. ``camera`` the training set's camera (`synth.config.CameraConfig` fields; None: not
     recorded), ``test_metrics`` the run's test metrics, ``files`` {file name: SHA-256} of the
-    exported weights."""
+    exported weights. Also its ``intended_use``, ``limitations`` and ``num_parameters`` (the
+    count of the network's parameters, every one, trainable or not); a classifier's card has
+    ``table_7_1`` (`table_7_1`)."""
     from pipelines.hang import DEPTH_SHAPE
 
     h, w = DEPTH_SHAPE
@@ -147,7 +149,33 @@ def model_card(net: HangNet, camera: dict | None, target_step: int | None = None
         "output_activation": net.output_activation,
         "test_metrics": test_metrics or "not found beside the checkpoint (runs/<run>/metrics.json)",
         "files_sha256": files or {},
+        "intended_use": INTENDED_USE,
+        "limitations": list(LIMITATIONS),
+        "num_parameters": sum(p.numel() for p in net.parameters()),
     }  # fmt: skip
     if net.head == "classification":
         card["decision"] = {"threshold": THRESHOLD, "rule": "fell = sigmoid(logit) > threshold"}
+        card["table_7_1"] = table_7_1(test_metrics)
     return card
+
+
+#: the model card's ``intended_use`` and ``limitations`` (every head)
+INTENDED_USE = ("Research use: predicting from one simulated depth image whether a garment dropped on the hanger rack falls "
+                "(or, for the regression heads, where its centre of mass goes), to choose the release point, as in the thesis "
+                "(section 3.4).")  # fmt: skip
+LIMITATIONS = [
+    "trained and tested on simulated depth images only; not validated on a real depth sensor",
+    "one nominal camera pose, the training set's (`camera`): other poses or intrinsics are untested",
+    "only the garment families (types, sizes, materials) of its training set (`training.dataset`)",
+]
+
+
+def table_7_1(test_metrics: dict | None) -> dict | None:
+    """A classifier's test precision, recall and F1 (fractions in [0, 1]) per class, as the
+    thesis's table 7.1: ``{"floor": {...}, "hanged": {...}}`` from the run's ``test/{precision,
+    recall,f1}_fell`` and ``test/{...}_hanged`` (`models.lit_hangnet`); a metric the run did not
+    log is None, and the whole table None when it logged none of them."""
+    metrics = test_metrics if isinstance(test_metrics, dict) else {}
+    table = {row: {name: metrics.get(f"test/{name}_{label}") for name in ("precision", "recall", "f1")}
+             for row, label in (("floor", "fell"), ("hanged", "hanged"))}  # fmt: skip
+    return table if any(v is not None for row in table.values() for v in row.values()) else None

@@ -46,6 +46,12 @@ class StepsModule(L.LightningModule):
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         stamp(checkpoint)
 
+    def run_settings(self) -> dict:
+        """What a checkpoint records of how it was trained beside the hyper-parameters: the
+        batch size (the datamodule's) and the trainer's precision (``32-true``, ``bf16-mixed``)."""
+        dm = getattr(self.trainer, "datamodule", None)
+        return {"batch_size": getattr(dm, "batch_size", None), "precision": str(self.trainer.precision)}
+
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         # train.py checks the file before it fits (naming it); this catches any other Lightning load
         if HASH_KEY in checkpoint:

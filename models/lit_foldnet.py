@@ -110,7 +110,7 @@ class FoldNetModule(StepsModule):
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         dm = getattr(self.trainer, "datamodule", None)
         info = dm.provenance() if dm is not None and hasattr(dm, "provenance") else {}
-        checkpoint["laundrylab"] = {**info, "model": "foldnet", "init": self.net.init}
+        checkpoint["laundrylab"] = {**info, "model": "foldnet", "init": self.net.init, **self.run_settings()}
         super().on_save_checkpoint(checkpoint)  # last: the state_dict's hash
 
     def configure_optimizers(self):
