@@ -227,6 +227,13 @@ FOLDNET_LIMITATIONS = [
 ]
 
 
+def _run_test_metrics(ckpt: Path) -> dict | None:
+    """The ``test/*`` metrics of train.py's run beside ``ckpt`` (runs/<run>/metrics.json; None: none)."""
+    path = ckpt.parent.parent / "metrics.json"  # runs/<run>/checkpoints/<ckpt>
+    run_metrics = json.loads(path.read_text()) if path.is_file() else {}
+    return {k: v for k, v in run_metrics.get("metrics", run_metrics).items() if k.startswith("test/")} or None
+
+
 def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17, hp: dict | None = None) -> Path:
     """FoldNet -> ONNX + model.json, written to a temp dir beside ``out`` and renamed; ``hp`` the
     checkpoint's hyper-parameters (the card's ``training_hyperparameters``)."""
@@ -259,6 +266,9 @@ def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17, hp: dict 
             "intended_use": FOLDNET_INTENDED_USE,
             "limitations": list(FOLDNET_LIMITATIONS),
             "num_parameters": sum(p.numel() for p in net.parameters()),
+            "feature_scale": float(net.feature_scale),
+            "test_protocol": (meta.get("laundrylab") or {}).get("protocol", "trajectory"),
+            "test_metrics": _run_test_metrics(ckpt),
             **_card_tail(ckpt, meta, hp, net.init_info),
         }  # fmt: skip
         (tmp / "model.json").write_text(json.dumps(card, indent=1, sort_keys=True))
@@ -295,9 +305,7 @@ def export(ckpt: str | Path, out: str | Path, opset: int = 17, formats: tuple[st
             batch = torch.export.Dim("batch", min=1, max=4096)
             torch.export.save(torch.export.export(net, (example,), dynamic_shapes={"x": {0: batch}}), str(tmp / "model.pt2"))
         files = {f"model.{n}": hashlib.sha256((tmp / f"model.{n}").read_bytes()).hexdigest() for n in formats}
-        metrics_path = ckpt.parent.parent / "metrics.json"  # train.py's runs/<run>/checkpoints/<ckpt> and runs/<run>/metrics.json
-        run_metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
-        test = {k: v for k, v in run_metrics.get("metrics", run_metrics).items() if k.startswith("test/")} or None
+        test = _run_test_metrics(ckpt)
         camera = meta.get("laundrylab", {}).get("camera")
         card = {**model_card(net, camera, hp.get("target_step"), test, files), **_card_tail(ckpt, meta, hp)}
         (tmp / "model.json").write_text(json.dumps(card, indent=1, sort_keys=True))
