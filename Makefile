@@ -64,15 +64,19 @@ bench: $(STAMP)
 	$(BIN)/python bench/plan_unfold.py
 
 # The committed weights/ (HangNet classifier and trajectory model, ONNX + model card, two example
-# depth images): the thesis's training settings on a 3000-example set (the thesis: 15,000), so that
-# the whole recipe runs on a 2-core machine in about an hour. Resumable like `make train`.
-SHIP := data/hanging_3000.h5
+# depth images): the thesis's training settings. `make weights` trains on a 3000-example set (the
+# quick path: the whole recipe in about an hour on 2 cores); `make weights SHIP=data/hanging.h5`
+# on the thesis's 15,000 (make synth first), in runs/ship_hanging_*. The cards name the set
+# (training.dataset). Resumable like `make train`.
+QUICK_SHIP := data/hanging_3000.h5
+SHIP ?= $(QUICK_SHIP)
+SHIP_RUN = $(if $(filter $(QUICK_SHIP),$(SHIP)),ship,ship_$(basename $(notdir $(SHIP))))
 weights: $(STAMP)
-	test -f $(SHIP) || $(BIN)/python -m synth dataset=hanging preset=thesis num_examples=3000 seed=0 out=$(SHIP) workers=$(WORKERS)
-	$(BIN)/python train.py experiment=hangnet_classification data.path=$(SHIP) run_name=ship_hangnet_classification ckpt_path=last trainer.enable_progress_bar=false
-	$(BIN)/python train.py experiment=hangnet_trajectory data.path=$(SHIP) run_name=ship_hangnet_trajectory ckpt_path=last trainer.enable_progress_bar=false
-	$(BIN)/python export.py ckpt=runs/ship_hangnet_classification/checkpoints/best.ckpt out=weights/hangnet_classification 'formats=[onnx]'
-	$(BIN)/python export.py ckpt=runs/ship_hangnet_trajectory/checkpoints/best.ckpt out=weights/hangnet_trajectory 'formats=[onnx]'
+	test -f $(SHIP) || { test "$(SHIP)" = "$(QUICK_SHIP)" && $(BIN)/python -m synth dataset=hanging preset=thesis num_examples=3000 seed=0 out=$(SHIP) workers=$(WORKERS); } || { echo "make weights: SHIP=$(SHIP): no such file (make synth writes data/hanging.h5)"; exit 2; }
+	$(BIN)/python train.py experiment=hangnet_classification data.path=$(SHIP) run_name=$(SHIP_RUN)_hangnet_classification ckpt_path=last trainer.enable_progress_bar=false
+	$(BIN)/python train.py experiment=hangnet_trajectory data.path=$(SHIP) run_name=$(SHIP_RUN)_hangnet_trajectory ckpt_path=last trainer.enable_progress_bar=false
+	$(BIN)/python export.py ckpt=runs/$(SHIP_RUN)_hangnet_classification/checkpoints/best.ckpt out=weights/hangnet_classification 'formats=[onnx]'
+	$(BIN)/python export.py ckpt=runs/$(SHIP_RUN)_hangnet_trajectory/checkpoints/best.ckpt out=weights/hangnet_trajectory 'formats=[onnx]'
 	$(BIN)/python -m datasets.examples $(SHIP) weights/examples.npz
 
 lint: $(STAMP)
