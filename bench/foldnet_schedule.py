@@ -50,7 +50,7 @@ def children_cpu() -> float:
 def run(option: str, data: str, minutes: float) -> dict:
     out = ROOT / "runs" / "schedule" / option
     args = [sys.executable, "train.py", *COMMON, *OPTIONS[option], f"data.path={data}", f"run_name=schedule_{option}",
-            f"output_dir={out}", f"+trainer.max_time={{minutes: {minutes}}}"]  # fmt: skip
+            f"output_dir={out}", f"+trainer.max_time=00:00:{int(minutes):02d}:{round(60 * (minutes % 1)):02d}"]  # fmt: skip
     c0, t0 = children_cpu(), time.perf_counter()
     proc = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
     cpu, wall = children_cpu() - c0, time.perf_counter() - t0
