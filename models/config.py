@@ -97,7 +97,7 @@ class FoldNetModelConfig:
     head_init: str = "kaiming"  # kaiming (thesis) | mean_shape (ours: the output starts at the mean training midline)
     frozen_blocks: int = 0  # ours: conv blocks 1..k keep their initial weights (0: all trained, the thesis)
     conv_lr: float | None = None  # ours: the trained convolutions' learning rate (null: lr)
-    feature_scale: Any = None  # ours: auto (1 / pool5 std of training frames) | a number | null (1)
+    feature_norm: str | None = None  # ours: scale (1 / pool5 std) | standardize (per channel) | null (the thesis)
 
 
 def register() -> None:

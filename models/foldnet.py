@@ -15,13 +15,16 @@ learning, as the thesis; nothing is ever downloaded); either way the dense layer
 Kaiming-initialised. ``pretrained=None`` initialises everything with Kaiming (He) normal weights
 and zero biases.
 
-Feature scale (ours; the thesis feeds the last pool straight into the dense 1024): the flattened
-conv output is multiplied by ``feature_scale`` (a buffer, 1 by default, saved in the
-``state_dict`` and so in every checkpoint and export) before the dense layers. HED's convolutions
-leave pool5 activations of std about 35 (max about 1,800) where Kaiming's dense layers expect
-about 1: fed raw, every one of the 1,024 ReLUs of the first dense layer died within 50 steps
-and the net stayed at the mean shape. `models.lit_foldnet.FoldNetModule` (``feature_scale=auto``)
-sets it to 1 / std of pool5 over training frames before training starts.
+Feature normalisation (ours; the thesis feeds the last pool straight into the dense 1024): the
+last block's output is shifted by ``feature_mean`` and multiplied by ``feature_scale`` (buffers
+of one value per channel, 0 and 1 by default, saved in the ``state_dict`` and so in every
+checkpoint and export) before it is flattened into the dense layers. HED's convolutions leave
+pool5 activations of std about 35 (max about 1,800), all >= 0, where Kaiming's dense layers
+expect about unit scale: fed raw, every one of the 1,024 ReLUs of the first dense layer died
+within 50 steps. Scaled to unit std but not centred they still died (97% after 3 epochs of
+2,000 frames): with inputs that are all >= 0, Adam moves all of a unit's 25,088 weights the
+same way each step. `models.lit_foldnet.FoldNetModule` (``feature_norm``) sets the buffers from
+training frames before training starts.
 
 Blocks: `FoldNet.block_end` gives the index in ``features`` just after block k's pool (k = 1..5);
 `FoldNet.forward_from` runs the net from block k's output (cached conv outputs of frozen
@@ -107,7 +110,9 @@ class FoldNet(nn.Module):
             if isinstance(m, (nn.Conv2d, nn.Linear)):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
                 nn.init.zeros_(m.bias)
-        self.register_buffer("feature_scale", torch.ones(()))
+        last = [m.out_channels for m in self.features if isinstance(m, nn.Conv2d)][-1]
+        self.register_buffer("feature_mean", torch.zeros(last))
+        self.register_buffer("feature_scale", torch.ones(last))
         self.init = "kaiming (no pretrained weights)"
         self.init_info: dict = {"source": "kaiming"}
         self.convention = "torchvision"
@@ -177,8 +182,9 @@ class FoldNet(nn.Module):
         self.convention = "caffe_bgr"
 
     def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
-        # checkpoints from before the feature scale existed were trained unscaled
-        state_dict.setdefault(prefix + "feature_scale", torch.ones(()))
+        # checkpoints from before the feature normalisation existed were trained without one
+        state_dict.setdefault(prefix + "feature_mean", torch.zeros_like(self.feature_mean))
+        state_dict.setdefault(prefix + "feature_scale", torch.ones_like(self.feature_scale))
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def block_end(self, block: int) -> int:
@@ -198,10 +204,15 @@ class FoldNet(nn.Module):
             side //= 2
         return (channels, side, side)
 
+    def conv_output(self, x: torch.Tensor, start_block: int = 0) -> torch.Tensor:
+        """The last block's output (B, 512, cells, cells), before the feature normalisation, of
+        ``x``: preprocessed images (``start_block=0``) or block ``start_block``'s output."""
+        return self.features[self.block_end(start_block) :](x)
+
     def pooled(self, x: torch.Tensor, start_block: int = 0) -> torch.Tensor:
-        """The scaled, flattened conv output (B, 512 * cells) of ``x``: preprocessed images
-        (``start_block=0``) or block ``start_block``'s output (B, C, H, W)."""
-        return torch.flatten(self.features[self.block_end(start_block) :](x), 1) * self.feature_scale
+        """The normalised, flattened conv output (B, 512 * cells) of ``x`` (as `conv_output`)."""
+        f = self.conv_output(x, start_block)
+        return torch.flatten((f - self.feature_mean.view(1, -1, 1, 1)) * self.feature_scale.view(1, -1, 1, 1), 1)
 
     def hidden(self, pooled: torch.Tensor) -> torch.Tensor:
         """The dense 1024's ReLU outputs (B, 1024) of `pooled` features."""

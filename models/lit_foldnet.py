@@ -16,9 +16,11 @@ Options (ours; the thesis fine-tunes every layer at one learning rate):
 - ``frozen_blocks`` k in 0..5: the convolutions of blocks 1..k keep their initial weights (not
   in the optimiser). With a feature cache of block j <= k's output blocks 1..j never run.
 - ``conv_lr``: the learning rate of the trained convolutions (None: ``lr``, as the dense layers).
-- ``feature_scale``: ``auto`` sets `FoldNet.feature_scale` to 1 / std of the pool5 features of
-  the first `SCALE_FRAMES` training frames (in the split's order) before training starts (a
-  resumed run keeps its checkpoint's); a number sets it; None leaves the net's (1).
+- ``feature_norm``: how `FoldNet.feature_mean` and `FoldNet.feature_scale` are set from the
+  pool5 features of the first `SCALE_FRAMES` training frames (in the split's order) before
+  training starts (a resumed run keeps its checkpoint's): ``scale``, one 1 / std for every
+  channel, no shift; ``standardize``, each channel's mean and 1 / std (a channel that is always
+  0 keeps scale 1); None leaves them (0 and 1: the thesis).
 """
 
 from __future__ import annotations
@@ -38,13 +40,14 @@ def mean_point_error(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
 #: ``kaiming``: the output layer as the rest of the net (thesis); ``mean_shape`` (ours): it
 #: starts at the training split's mean midline (`FoldNet.start_at_shape`).
 HEAD_INITS = ("kaiming", "mean_shape")
-#: training frames whose pool5 std sets ``feature_scale=auto``
+#: training frames whose pool5 statistics set ``feature_norm``
 SCALE_FRAMES = 64
+FEATURE_NORMS = ("scale", "standardize")
 
 
 class FoldNetModule(StepsModule):
     def __init__(self, net: FoldNet, lr: float = 1e-4, channels_last: bool = True, head_init: str = "kaiming",
-                 frozen_blocks: int = 0, conv_lr: float | None = None, feature_scale: float | str | None = None):  # fmt: skip
+                 frozen_blocks: int = 0, conv_lr: float | None = None, feature_norm: str | None = None):  # fmt: skip
         super().__init__()
         self.net = net
         self.save_hyperparameters(ignore=["net"])
@@ -56,10 +59,8 @@ class FoldNetModule(StepsModule):
             raise ValueError(f"frozen_blocks must be an integer in 0..5, got {frozen_blocks!r}")
         if conv_lr is not None and not conv_lr > 0:
             raise ValueError(f"conv_lr must be > 0 or None, got {conv_lr!r}")
-        if not (feature_scale is None or feature_scale == "auto" or (isinstance(feature_scale, (int, float)) and feature_scale > 0)):
-            raise ValueError(f"feature_scale must be 'auto', a number > 0 or None, got {feature_scale!r}")
-        if isinstance(feature_scale, (int, float)):
-            net.feature_scale.fill_(float(feature_scale))
+        if feature_norm is not None and feature_norm not in FEATURE_NORMS:
+            raise ValueError(f"feature_norm must be one of {FEATURE_NORMS} or None, got {feature_norm!r}")
         self.hparams["init"] = net.init
         self.hparams["init_info"] = dict(net.init_info)
         self.hparams["convention"] = net.convention
@@ -79,11 +80,13 @@ class FoldNetModule(StepsModule):
         dm = self.trainer.datamodule
         if hasattr(dm, "check_features"):
             self.cache_blocks = dm.check_features(self.net, self.hparams.frozen_blocks)
-        if self.hparams.feature_scale == "auto" and not self._scaled:
+        if self.hparams.feature_norm is not None and not self._scaled:
             self._scaled = True
-            std = self.pooled_std(dm.first_train_batches(SCALE_FRAMES))
-            self.net.feature_scale.fill_(1.0 / std)
-            self.net.init += f"; feature_scale 1/{std:.4g} (pool5 std of {SCALE_FRAMES} training frames)"
+            mean, std = self.pool5_stats(dm.first_train_batches(SCALE_FRAMES))
+            self.net.feature_mean.copy_(mean)
+            self.net.feature_scale.copy_(1.0 / std)
+            self.net.init += (f"; pool5 {self.hparams.feature_norm}d by {SCALE_FRAMES} training frames' statistics "
+                              f"(std {float(std.mean()):.4g} mean over channels)")  # fmt: skip
             self.hparams["init"] = self.net.init
         if self.hparams.head_init == "mean_shape" and not self._head_started:
             if not hasattr(dm, "mean_train_midline"):
@@ -94,15 +97,20 @@ class FoldNetModule(StepsModule):
             self.hparams["init"] = self.net.init
 
     @torch.no_grad()
-    def pooled_std(self, batches) -> float:
-        """The std of the unscaled pool5 features over ``batches`` (fp32)."""
-        out = []
-        for batch in batches:
-            out.append(self.net.pooled(self._input(batch), self._start_of(batch)).float() / self.net.feature_scale)
-        std = float(torch.cat(out).std())
-        if not std > 0:
-            raise ValueError(f"feature_scale=auto: the pool5 features of the first training frames have std {std}")
-        return std
+    def pool5_stats(self, batches) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-channel (mean, std) (C,) that ``feature_norm`` gives the pool5 features of
+        ``batches`` (fp32): ``scale``: zeros and the std over everything; ``standardize``:
+        each channel's mean and std over examples and cells (a channel with std 0 gets 1)."""
+        f = torch.cat([self.net.conv_output(self._input(b), self._start_of(b)).float() for b in batches])
+        c = f.shape[1]
+        std_all = float(f.std())
+        if not std_all > 0:
+            raise ValueError(f"feature_norm: the pool5 features of the first training frames have std {std_all}")
+        if self.hparams.feature_norm == "scale":
+            return torch.zeros(c), torch.full((c,), std_all)
+        per = f.transpose(0, 1).reshape(c, -1)
+        mean, std = per.mean(1), per.std(1)
+        return mean, torch.where(std > 1e-6 * std_all, std, torch.ones_like(std))
 
     def on_fit_start(self) -> None:
         print(f"FoldNet initialisation: {self.net.init}")  # loud, also in the checkpoint's hyper_parameters

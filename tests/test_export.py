@@ -138,7 +138,9 @@ def test_foldnet_card_has_the_documentation_blocks(tmp_path):
     hp = card["training_hyperparameters"]
     assert hp["lr"] == 2e-4 and hp["conv_lr"] == 1e-5 and hp["frozen_blocks"] == 0 and not {"init", "init_info", "convention"} & set(hp)
     assert {"initialisation", "initialisation_source", "preprocessing", "output", "generator"} <= set(card)
-    assert card["feature_scale"] == 1.0 and card["test_protocol"] == "trajectory" and card["test_metrics"] is None
+    norm = card["feature_normalisation"]
+    assert norm["mean"] == [0.0] * 512 and norm["scale"] == [1.0] * 512 and card["test_protocol"] == "trajectory"
+    assert card["test_metrics"] is None
     (tmp_path / "f" / "metrics.json").write_text(json.dumps({"metrics": {"test/mean_error_m": 0.0123, "val/loss": 1.0}}))
     card = json.loads((export(ckpt, tmp_path / "exp") / "model.json").read_text())
     assert card["test_metrics"] == {"test/mean_error_m": 0.0123}

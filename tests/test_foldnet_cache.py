@@ -28,15 +28,18 @@ def test_blocks_split_the_net_where_its_pools_are_and_the_feature_scale_travels_
             torch.testing.assert_close(net.forward_from(net.features[: net.block_end(k)](x), k), net(x))
         base = net(x)
         net.feature_scale.fill_(0.5)
-        assert not torch.allclose(net(x), base)
+        scaled = net(x)
+        net.feature_mean.fill_(0.25)
+        assert not torch.allclose(scaled, base) and not torch.allclose(net(x), scaled)
+        torch.testing.assert_close(net.pooled(x), (torch.flatten(net.conv_output(x), 1) - 0.25) * 0.5)
     state = net.state_dict()
-    assert float(state["feature_scale"]) == 0.5
+    assert state["feature_scale"].shape == (512,) and float(state["feature_scale"][0]) == 0.5
     other = FoldNet(input_size=64)
     other.load_state_dict(state)
-    assert float(other.feature_scale) == 0.5
-    del state["feature_scale"]  # a checkpoint from before the scale: trained unscaled
+    assert torch.equal(other.feature_scale, net.feature_scale) and torch.equal(other.feature_mean, net.feature_mean)
+    del state["feature_scale"], state["feature_mean"]  # a checkpoint from before the normalisation: trained without
     other.load_state_dict(state)
-    assert float(other.feature_scale) == 1.0
+    assert torch.equal(other.feature_scale, torch.ones(512)) and torch.equal(other.feature_mean, torch.zeros(512))
     with pytest.raises(ValueError, match="block must be an integer in 0..5"):
         net.block_end(6)
 
@@ -134,17 +137,25 @@ def test_frozen_blocks_train_from_the_cache_as_from_the_pixels(tiny_strip, cache
         _train(tiny_strip, tmp_path / "bad", f"data.features={cache}", "model.frozen_blocks=2")
 
 
-def test_feature_scale_auto_is_one_over_the_pool5_std_of_training_frames(tiny_strip, tmp_path):
+def test_feature_norm_sets_the_pool5_statistics_of_training_frames(tiny_strip, tmp_path):
     from datasets.strip_datamodule import StripDataModule
 
-    m, ckpt = _train(tiny_strip, tmp_path / "auto", "model.feature_scale=auto", "trainer.max_steps=1")
-    assert "feature_scale 1/" in ckpt["laundrylab"]["init"]
     torch.manual_seed(0)
     net = FoldNet(input_size=64).eval()
     dm = StripDataModule(str(tiny_strip), batch_size=4)
     with torch.no_grad():
-        pooled = torch.cat([net.pooled(preprocess(b["rgb"], 64, net.convention)) for b in dm.first_train_batches(64)])
-    assert float(ckpt["state_dict"]["net.feature_scale"]) == pytest.approx(1.0 / float(pooled.std()), rel=1e-4)
+        f = torch.cat([net.conv_output(preprocess(b["rgb"], 64, net.convention)) for b in dm.first_train_batches(64)])
+    per = f.transpose(0, 1).reshape(512, -1)
+    _, std = _train(tiny_strip, tmp_path / "std", "model.feature_norm=standardize", "trainer.max_steps=1")
+    assert "standardized" in std["laundrylab"]["init"]
+    sd = std["state_dict"]
+    torch.testing.assert_close(sd["net.feature_mean"], per.mean(1), rtol=1e-4, atol=1e-6)
+    live = per.std(1) > 1e-6 * float(f.std())
+    torch.testing.assert_close(sd["net.feature_scale"][live], 1.0 / per.std(1)[live], rtol=1e-4, atol=0)
+    assert torch.all(sd["net.feature_scale"][~live] == 1.0)
+    _, sc = _train(tiny_strip, tmp_path / "scale", "model.feature_norm=scale", "trainer.max_steps=1")
+    assert torch.all(sc["state_dict"]["net.feature_mean"] == 0)
+    torch.testing.assert_close(sc["state_dict"]["net.feature_scale"], torch.full((512,), 1.0 / float(f.std())), rtol=1e-4, atol=0)
 
 
 def test_the_frame_protocol_draws_the_thesis_s_5712_test_frames_at_random(tiny_strip):
@@ -161,3 +172,13 @@ def test_the_frame_protocol_draws_the_thesis_s_5712_test_frames_at_random(tiny_s
     assert not np.array_equal(np.sort(load_split(tiny_strip)["test"]), parts["test"])
     with pytest.raises(ValueError, match="protocol must be one of"):
         load_split(tiny_strip, "random")
+
+
+def test_a_cached_run_with_feature_norm_resumes_to_the_same_weights(tiny_strip, cache, tmp_path):
+    over = [f"data.features={cache}", "model.feature_norm=standardize", "trainer.max_steps=-1", "data.frames_per_epoch=8"]
+    _, a = _train(tiny_strip, tmp_path / "a", *over, "trainer.max_epochs=2")
+    _train(tiny_strip, tmp_path / "b", *over, "trainer.max_epochs=1")
+    _, b = _train(tiny_strip, tmp_path / "b", *over, "trainer.max_epochs=2", "ckpt_path=last")
+    assert a["global_step"] == b["global_step"] == 4
+    for k, v in a["state_dict"].items():
+        assert torch.equal(v, b["state_dict"][k]), k

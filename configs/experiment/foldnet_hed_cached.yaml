@@ -2,8 +2,8 @@
 # Ours, for 2 CPU cores at the thesis's 224 px: FoldNet from HED's VGG-16 with conv blocks 1-4 frozen,
 # their output cached once (python -m datasets.strip_features data/strip.h5 --blocks 4: 512 x 14 x 14
 # float16 a frame), so each step runs only block 5 (trained at conv_lr) and the dense layers (lr);
-# pool5 scaled by 1 / its std over training frames (feature_scale=auto: HED's pool5 has std ~35 and
-# kills the dense ReLUs unscaled); bf16 autocast. The schedule was chosen by validation error per
+# pool5 standardised per channel by the statistics of training frames (feature_norm=standardize: HED's
+# pool5, std ~35 and all >= 0, kills the dense ReLUs raw or only scaled); bf16 autocast. The schedule was chosen by validation error per
 # CPU-hour (docs/fold.md, "Training FoldNet at 224 px on 2 cores"). data.protocol=frame trains the
 # frame protocol's model (5,712 random test frames). Test: the whole net from the pixels.
 defaults:
@@ -21,7 +21,7 @@ model:
   frozen_blocks: 4
   lr: 1.0e-4
   conv_lr: 1.0e-5
-  feature_scale: auto
+  feature_norm: standardize
 trainer:
   max_epochs: 8
   precision: bf16-mixed

@@ -105,7 +105,7 @@ def provenance(ckpt: Path, data: Path) -> dict:
                 "batch_norm": bool(hp.get("batch_norm", False)), "head_init": str(hp.get("head_init", "kaiming")),
                 "dataset_fingerprint": info.get("dataset_fingerprint"), "protocol": protocol,
                 "frozen_blocks": int(hp.get("frozen_blocks", 0)), "conv_lr": hp.get("conv_lr"),
-                "feature_scale": hp.get("feature_scale")}  # fmt: skip
+                "feature_norm": hp.get("feature_norm")}  # fmt: skip
     return {"training": training, "data_fingerprint": fp, "trained_on_this_file": info.get("dataset_fingerprint") == fp,
             "background_pictures": pictures, "photo_probability": (0.0 if not pictures else q)}  # fmt: skip
 
