@@ -260,7 +260,9 @@ def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17, hp: dict 
             },
             "output": {"name": "midline", "shape": ["B", NUM_POINTS, 3], "units": "m",
                        "meaning": "the strip's midline, 241 evenly spaced points (x, y, z)",
-                       "frame": "strip frame: origin at the fixed end, x along the flat strip, z up"},
+                       "frame": ("strip frame: origin at the fixed end, x along the flat strip, z up" if net.output_frame == "strip" else
+                                 "the frame's camera frame (OpenCV axes: x right, y down, z forward); strip frame = midline @ R.T + t "
+                                 "with [R | t] the camera's strip_from_camera pose (models.foldnet.to_strip_frame)")},
             "initialisation": net.init,
             "initialisation_source": net.init_info,
             "intended_use": FOLDNET_INTENDED_USE,
@@ -269,6 +271,7 @@ def export_foldnet(ckpt: Path, out: Path, meta: dict, opset: int = 17, hp: dict 
             "feature_normalisation": {"mean": net.feature_mean.tolist(), "scale": net.feature_scale.tolist(),
                                       "formula": "pool5 (B, 512, h, w): (x - mean[c]) * scale[c] per channel c, then flattened"},
             "test_protocol": (meta.get("laundrylab") or {}).get("protocol", "trajectory"),
+            "output_frame": net.output_frame,
             "test_metrics": _run_test_metrics(ckpt),
             **_card_tail(ckpt, meta, hp, net.init_info),
         }  # fmt: skip

@@ -76,11 +76,19 @@ class StripDataModule(SplitDataModule):
             info["features"] = {"file": str(self.features), **attrs}
         return info
 
-    def mean_train_midline(self) -> np.ndarray:
-        """The training split's mean midline (241, 3) float64, metres, strip frame."""
+    def mean_train_midline(self, frame: str = "strip") -> np.ndarray:
+        """The training split's mean midline (241, 3) float64, metres, in the strip frame or
+        (``frame="camera"``) in each frame's camera frame (OpenCV axes)."""
+        from models.foldnet import to_camera_frame
+
         rows = StripDataset(self.path, split="train", protocol=self.protocol).indices.tolist()
         with h5py.File(self.path, "r") as f:
-            return f["midline"][rows].astype("float64").mean(0)
+            mid = f["midline"][rows].astype("float64")
+            if frame == "camera":
+                mid = to_camera_frame(mid, f["camera_pose"][rows].astype("float64"))
+            elif frame != "strip":
+                raise ValueError(f"frame must be 'strip' or 'camera', got {frame!r}")
+        return mid.mean(0)
 
     def first_train_batches(self, n: int) -> list[dict]:
         """The first ``n`` training frames (in row order) as batches, as training sees them."""

@@ -84,6 +84,7 @@ class FoldNetConfig:
     pretrained: str | None = None
     input_size: int = 224
     batch_norm: bool = False  # ours: BatchNorm2d after each conv (vgg16_bn layout); the thesis has none
+    output_frame: str = "strip"  # strip (the thesis) | camera (ours: mapped to the strip frame by the known camera pose)
 
 
 @dataclass

@@ -30,6 +30,12 @@ Blocks: `FoldNet.block_end` gives the index in ``features`` just after block k's
 `FoldNet.forward_from` runs the net from block k's output (cached conv outputs of frozen
 blocks, `datasets.strip_features`).
 
+Output frame (``output_frame``): ``strip`` (the thesis's state: the midline in the strip frame, so
+the network must infer the camera's pose from the picture) or ``camera`` (ours: the midline in
+the frame's camera frame, OpenCV axes, mapped to the strip frame with the frame's known camera
+pose by `to_strip_frame`; a robot knows its camera's extrinsics). Checkpoints record it
+(``hyper_parameters["output_frame"]``; none: ``strip``).
+
 Input: `preprocess` turns uint8 RGB images into the network input (B, 3, S, S) float32 in the
 convention the conv weights expect (`CONVENTIONS`, `FoldNet.convention`): ``caffe_bgr`` for HED's
 weights, ``torchvision`` otherwise. Training, `pipelines.fold.StripStateEstimator` and export.py
@@ -54,6 +60,7 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 #: The ImageNet means as Caffe's VGG-16 (and so HED, `models.hed`) subtracts them: B, G, R on the 0-255 scale.
 CAFFE_BGR_MEAN = (103.939, 116.779, 123.68)
 INPUT_SIZE = 224
+OUTPUT_FRAMES = ("strip", "camera")
 #: `preprocess`'s input conventions: x = (channels in ``order``, as 0-255 / ``divisor``) minus
 #: ``mean``, divided by ``std``, per channel in ``order``
 CONVENTIONS = {
@@ -96,8 +103,11 @@ class FoldNet(nn.Module):
     ``torchvision`` otherwise); a checkpoint's loader passes the recorded one."""
 
     def __init__(self, pretrained: str | Path | None = None, input_size: int = INPUT_SIZE, batch_norm: bool = False,
-                 convention: str | None = None):  # fmt: skip
+                 convention: str | None = None, output_frame: str = "strip"):  # fmt: skip
         super().__init__()
+        if output_frame not in OUTPUT_FRAMES:
+            raise ValueError(f"output_frame must be one of {OUTPUT_FRAMES}, got {output_frame!r}")
+        self.output_frame = output_frame
         if not isinstance(input_size, int) or input_size < 32:
             raise ValueError(f"input_size must be an integer >= 32 px, got {input_size!r}")
         self.input_size = int(input_size)
@@ -226,6 +236,18 @@ class FoldNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3, S, S) preprocessed images -> (B, 241, 3) midline points, metres, strip frame."""
         return self.forward_from(x, 0)
+
+
+def to_camera_frame(points, pose):
+    """Points (..., N, 3) in the strip frame -> the camera frame of ``pose`` (..., 4, 4)
+    strip_from_camera (OpenCV axes): (p - t) R. numpy arrays or torch tensors."""
+    return (points - pose[..., None, :3, 3]) @ pose[..., :3, :3]
+
+
+def to_strip_frame(points, pose):
+    """Points (..., N, 3) in the camera frame of ``pose`` (..., 4, 4) strip_from_camera -> the
+    strip frame: p R^T + t. numpy arrays or torch tensors."""
+    return points @ pose[..., :3, :3].swapaxes(-1, -2) + pose[..., None, :3, 3]
 
 
 def count_parameters(model: nn.Module) -> int:

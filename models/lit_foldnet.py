@@ -2,7 +2,8 @@
 
 Batches come from `datasets.strip_datamodule`: raw uint8 ``rgb`` (B, H, W, 3), or with a feature
 cache the frozen blocks' output ``features`` (B, C, h, w) (`datasets.strip_features`), and the
-``midline`` (B, 241, 3), metres, strip frame. Loss: MSE over the 723 numbers (thesis 6.4.2);
+``midline`` (B, 241, 3), metres, strip frame (mapped to each frame's camera frame for a net
+with ``output_frame="camera"``, by the batch's ``camera_pose``). Loss: MSE over the 723 numbers (thesis 6.4.2);
 logged besides: the mean Euclidean error over the 241 points (eq. 7.8), metres, and
 ``train/dead_relu``: the share of the dense 1024's units that are zero for every example of the
 batch (dead units: the symptom of unscaled HED features, `models.foldnet`). Adam.
@@ -28,7 +29,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from models.foldnet import FoldNet, preprocess
+from models.foldnet import FoldNet, preprocess, to_camera_frame
 from models.lit_base import StepsModule
 
 
@@ -64,6 +65,7 @@ class FoldNetModule(StepsModule):
         self.hparams["init"] = net.init
         self.hparams["init_info"] = dict(net.init_info)
         self.hparams["convention"] = net.convention
+        self.hparams["output_frame"] = net.output_frame
         self.start = net.block_end(frozen_blocks)
         for p in net.features[: self.start].parameters():
             p.requires_grad_(False)
@@ -91,7 +93,7 @@ class FoldNetModule(StepsModule):
         if self.hparams.head_init == "mean_shape" and not self._head_started:
             if not hasattr(dm, "mean_train_midline"):
                 raise ValueError("head_init=mean_shape needs a datamodule with mean_train_midline() (data=strip)")
-            self.net.start_at_shape(dm.mean_train_midline())
+            self.net.start_at_shape(dm.mean_train_midline(self.net.output_frame))
             self._head_started = True
             self.net.init += "; output layer started at the mean training midline"
             self.hparams["init"] = self.net.init
@@ -148,7 +150,10 @@ class FoldNetModule(StepsModule):
         net = self.net
         hidden = net.hidden(net.pooled(self._input(batch), self._start_of(batch)))
         pred = net.head[3](hidden).view(-1, *batch["midline"].shape[1:])
-        truth = batch["midline"].to(pred.dtype)
+        truth = batch["midline"]
+        if self.net.output_frame == "camera":  # a rigid map: the loss and eq. 7.8 are the same in either frame
+            truth = to_camera_frame(truth.double(), batch["camera_pose"].double())
+        truth = truth.to(pred.dtype)
         loss = nn.functional.mse_loss(pred, truth)
         n = len(truth)
         # under DDP every logged number is the mean over all ranks' batches (one scalar all-reduce a

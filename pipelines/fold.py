@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from models.fold_policy import HIDDEN, STATE_DIMS, FoldPolicy
-from models.foldnet import CONVENTIONS, INPUT_SIZE, FoldNet, preprocess
+from models.foldnet import CONVENTIONS, INPUT_SIZE, OUTPUT_FRAMES, FoldNet, preprocess, to_strip_frame
 from pipelines.checkpoint import read_checkpoint, stamp
 
 IMAGE_SHAPE = (INPUT_SIZE, INPUT_SIZE, 3)
@@ -70,7 +70,11 @@ class StripStateEstimator:
         convention = hp.get("convention", "torchvision")  # checkpoints before it was recorded: torchvision's
         if convention not in CONVENTIONS:
             raise ValueError(f"{path}: hyper_parameters.convention must be one of {sorted(CONVENTIONS)}, got {convention!r}")
-        net = FoldNet(input_size=int(hp.get("input_size", INPUT_SIZE)), batch_norm=bool(hp.get("batch_norm", False)), convention=convention)
+        frame = hp.get("output_frame", "strip")  # checkpoints before it was recorded: the strip frame
+        if frame not in OUTPUT_FRAMES:
+            raise ValueError(f"{path}: hyper_parameters.output_frame must be one of {OUTPUT_FRAMES}, got {frame!r}")
+        net = FoldNet(input_size=int(hp.get("input_size", INPUT_SIZE)), batch_norm=bool(hp.get("batch_norm", False)), convention=convention,
+                      output_frame=frame)  # fmt: skip
         try:
             net.load_state_dict(state)
         except RuntimeError as e:
@@ -87,11 +91,20 @@ class StripStateEstimator:
         return preprocess(batch, self.net.input_size, self.net.convention)
 
     @torch.no_grad()
-    def predict(self, rgb) -> np.ndarray:
+    def predict(self, rgb, camera_pose=None) -> np.ndarray:
         """float32 (241, 3) or (B, 241, 3): the midline, metres, strip frame; ValueError when the
-        network's output is not finite."""
+        network's output is not finite. ``camera_pose``: the frame's strip_from_camera (4, 4) or
+        (B, 4, 4) (OpenCV axes), needed by a net that predicts in the camera frame
+        (``net.output_frame == "camera"``; unused otherwise)."""
         batch, single = _as_batch(rgb)
         out = self.net(preprocess(batch, self.net.input_size, self.net.convention).to(self.device)).float().cpu().numpy()
+        if self.net.output_frame == "camera":
+            if camera_pose is None:
+                raise ValueError("this FoldNet predicts in the camera frame: give camera_pose, the frame's strip_from_camera (4, 4)")
+            pose = np.asarray(camera_pose, np.float64)
+            if pose.shape not in ((4, 4), (len(out), 4, 4)) or not np.isfinite(pose).all():
+                raise ValueError(f"camera_pose must be a finite (4, 4) or ({len(out)}, 4, 4) array, got shape {pose.shape}")
+            out = to_strip_frame(out.astype(np.float64), pose).astype(np.float32)
         bad = ~np.isfinite(out.reshape(len(out), -1)).all(axis=1)
         if bad.any():
             raise ValueError(f"the checkpoint's weights give non-finite outputs for this input ({int(bad.sum())} of "

@@ -182,3 +182,37 @@ def test_a_cached_run_with_feature_norm_resumes_to_the_same_weights(tiny_strip, 
     assert a["global_step"] == b["global_step"] == 4
     for k, v in a["state_dict"].items():
         assert torch.equal(v, b["state_dict"][k]), k
+
+
+def test_a_camera_frame_net_learns_camera_midlines_and_predicts_in_the_strip_frame(tiny_strip, tmp_path):
+    from datasets.strip_datamodule import StripDataModule
+    from evaluation.fold.trials import _predict
+    from models.foldnet import to_camera_frame, to_strip_frame
+    from pipelines.fold import StripStateEstimator
+
+    _, ckpt = _train(tiny_strip, tmp_path / "cam", "model.net.output_frame=camera", "model.head_init=mean_shape", "model.frozen_blocks=0",
+                     "trainer.max_steps=1")  # fmt: skip
+    assert ckpt["hyper_parameters"]["output_frame"] == "camera"
+    dm = StripDataModule(str(tiny_strip))
+    cam_mean = dm.mean_train_midline("camera")
+    assert np.abs(cam_mean - dm.mean_train_midline()).max() > 0.1  # another frame: the camera is ~0.5 m away
+    assert np.abs(ckpt["state_dict"]["net.head.3.bias"].numpy().reshape(241, 3) - cam_mean).max() < 0.01
+    with h5py.File(tiny_strip) as f:
+        rgb, pose, mid = f["rgb"][:2], f["camera_pose"][:2].astype(np.float64), f["midline"][:2].astype(np.float64)
+    np.testing.assert_allclose(to_strip_frame(to_camera_frame(mid, pose), pose), mid, atol=1e-6)  # float32 poses
+    path = tmp_path / "cam" / "checkpoints" / "last.ckpt"
+    est = StripStateEstimator.from_checkpoint(path)
+    full = np.zeros((2, 224, 224, 3), np.uint8)
+    full[:, :64, :64] = rgb  # the estimator takes 224 px frames; the net crops and scales
+    with pytest.raises(ValueError, match="give camera_pose"):
+        est.predict(full)
+    with torch.no_grad():
+        raw = est.net(est.preprocess(full)).numpy().astype(np.float64)
+    np.testing.assert_allclose(est.predict(full, pose), to_strip_frame(raw, pose), atol=1e-5)
+    # the evaluation maps each test frame's prediction with its own pose
+    np.testing.assert_allclose(_predict(est, rgb, "fp32", pose), to_strip_frame(_predict_raw(est, rgb), pose), atol=1e-5)
+
+
+def _predict_raw(est, rgb):
+    with torch.no_grad():
+        return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).numpy().astype(np.float64)

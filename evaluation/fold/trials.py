@@ -18,7 +18,7 @@ from datasets.strip import StripDataset
 from evaluation.fold import metrics as fm
 
 
-def _predict(est, rgb: np.ndarray, precision: str = "fp32") -> np.ndarray:
+def _predict(est, rgb: np.ndarray, precision: str = "fp32", poses: np.ndarray | None = None) -> np.ndarray:
     """The estimator's network on frames of any size (as training sees them: `preprocess`
     crops and scales); the robot-facing `StripStateEstimator.predict` takes 224 x 224 only.
     ``precision``: ``fp32`` (as the exported ONNX model runs) or ``bf16`` (CPU autocast, about
@@ -27,11 +27,14 @@ def _predict(est, rgb: np.ndarray, precision: str = "fp32") -> np.ndarray:
 
     import torch
 
-    from models.foldnet import preprocess
+    from models.foldnet import preprocess, to_strip_frame
 
     ctx = torch.autocast("cpu", dtype=torch.bfloat16) if precision == "bf16" else contextlib.nullcontext()
     with torch.no_grad(), ctx:
-        return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).float().numpy()
+        out = est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).float().numpy()
+    if est.net.output_frame == "camera":  # the frame's known camera pose maps it to the strip frame
+        out = to_strip_frame(out.astype(np.float64), np.asarray(poses, np.float64)).astype(np.float32)
+    return out
 
 
 def predict_test(est, path: Path, batch_size: int, protocol: str = "trajectory", precision: str = "fp32") -> dict:
@@ -44,7 +47,7 @@ def predict_test(est, path: Path, batch_size: int, protocol: str = "trajectory",
     with h5py.File(path, "r") as f:
         for i in range(0, len(rows), batch_size):
             idx = rows[i : i + batch_size].tolist()
-            preds.append(_predict(est, f["rgb"][idx], precision))
+            preds.append(_predict(est, f["rgb"][idx], precision, f["camera_pose"][idx]))
             truth.append(f["midline"][idx])
         info = {k: f[k][rows.tolist()] for k in ("path_type", "frame", "trajectory")}
         info["elevation_deg"] = f["params/camera_elevation_deg"][rows.tolist()]
@@ -125,7 +128,8 @@ def evaluate_protocol(ckpt: Path, data: Path, protocol: str, batch_size: int, pr
     est = StripStateEstimator.from_checkpoint(ckpt)
     t = predict_test(est, data, batch_size, protocol, precision)
     m = compute(t, train_shapes(data, protocol))
-    m.update(protocol=protocol, foldnet=str(ckpt), initialisation=est.net.init, input_size=est.net.input_size, precision=precision, **prov)
+    m.update(protocol=protocol, foldnet=str(ckpt), initialisation=est.net.init, input_size=est.net.input_size, precision=precision,
+             output_frame=est.net.output_frame, **prov)  # fmt: skip
     if precision != "fp32" and precision_check:
         m["precision_check"] = _precision_check(est, data, t, precision_check, batch_size)
     return m, t
@@ -138,7 +142,8 @@ def _precision_check(est, data: Path, t: dict, n: int, batch_size: int) -> dict:
     pick = np.unique(pick)
     with h5py.File(data, "r") as f:
         rows = t["rows"][pick]
-        fp32 = np.concatenate([_predict(est, f["rgb"][rows[i : i + batch_size].tolist()]) for i in range(0, len(rows), batch_size)])
+        chunks = [rows[i : i + batch_size].tolist() for i in range(0, len(rows), batch_size)]
+        fp32 = np.concatenate([_predict(est, f["rgb"][c], "fp32", f["camera_pose"][c]) for c in chunks])
     return {"frames": int(len(pick)), "max_point_shift_m": float(np.linalg.norm(fp32 - t["pred"][pick], axis=-1).max()),
             "mean_error_m": float(fm.point_error(t["pred"][pick], t["truth"][pick]).mean()),
             "mean_error_fp32_m": float(fm.point_error(fp32, t["truth"][pick]).mean())}  # fmt: skip

@@ -72,7 +72,7 @@ def make_controller(spec: Spec, cfg, env, policy: str | None, state: str, foldne
 
     def act(obs: dict) -> float | None:
         known.setdefault("length", float(obs["grip"][0]))  # the strip's length, from where it was grasped flat
-        seen = est.predict(obs["rgb"]).astype(float) if state == "foldnet" else obs["midline"]
+        seen = est.predict(obs["rgb"], obs.get("camera_pose")).astype(float) if state == "foldnet" else obs["midline"]
         if self_contact(seen, env.contact_gap_m, env.contact_min_arc_ratio * known["length"]) is not None:
             return None  # the controller sees the first contact in its state: the straight phase follows
         return ctl.act(petrik_state(seen) if state == "petrik" else seen)

@@ -174,11 +174,13 @@ class FoldingEnv:
 
     def observe(self) -> dict:
         """What a controller may see: ``midline`` (241, 3) and ``grip`` (3,), m, strip frame,
-        and with ``render`` the camera's ``rgb`` (H, W, 3) uint8."""
+        and with ``render`` the camera's ``rgb`` (H, W, 3) uint8 and its ``camera_pose`` (4, 4)
+        strip_from_camera (OpenCV axes: the robot's known extrinsics)."""
         mid = self.world.midline()
         obs = {"midline": mid, "grip": self.grip.copy()}
         if self.backgrounds is not None:
-            obs["rgb"] = render_frame(self.cfg, self.world, self.td, self.seed, self.steps, self.backgrounds, mid)[3]
+            _, pose, _, obs["rgb"], _ = render_frame(self.cfg, self.world, self.td, self.seed, self.steps, self.backgrounds, mid)
+            obs["camera_pose"] = pose
         return obs
 
     def _frame(self, target: np.ndarray) -> None:
