@@ -139,7 +139,7 @@ def _staging(out: Path, model: str, ckpt: Path):
 #: the project's root (LICENSE, pyproject.toml)
 ROOT = Path(__file__).resolve().parent
 #: hyper-parameters that describe the network (stated elsewhere in the card), not its training
-_NET_HPARAMS = frozenset({"head", "output_activation", "input_size", "batch_norm", "init", "init_info", "convention"})
+_NET_HPARAMS = frozenset({"head", "output_activation", "input_size", "batch_norm", "init", "init_info", "convention", "output_frame"})
 
 
 def project_licence(root: Path = ROOT) -> str:

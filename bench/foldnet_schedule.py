@@ -8,10 +8,11 @@ Options (`OPTIONS`; all ``experiment=foldnet_hed_cached`` with overrides, bf16 a
 
 - ``dense``: all 13 convolutions frozen (blocks 1-4 from the cache, block 5 run forward), the two
   dense layers trained.
-- ``block5``: blocks 1-4 frozen and cached, block 5 at ``conv_lr`` 1e-5, dense layers at 1e-4.
-- ``block5_lr``: the same with block 5 at the dense layers' 1e-4.
-- ``full``: nothing frozen, no cache: every layer trained from the pixels (the thesis's
-  fine-tuning), convolutions at 1e-5.
+- ``block5``: blocks 1-4 frozen and cached, block 5 and the dense layers at the experiment's
+  Adam 1e-5 (its defaults).
+- ``block5_lr``: the same with block 5 at ``conv_lr`` 1e-4.
+- ``full``: nothing frozen, no cache: every layer trained from the pixels at 1e-5 (the
+  thesis's fine-tuning).
 
 Each runs ``--minutes`` of wall time (Lightning's ``max_time``) in ``runs/schedule/<option>``;
 the table gives the validation error after each epoch with the wall and CPU time so far (CPU

@@ -14,8 +14,8 @@ class FoldEvaluateConfig(EvaluateConfig):
     ``frame`` protocol (scored on its 5,712 random test frames; null: none); at least one.
     ``data_file`` a strip set; ``batch_size`` frames per forward pass; ``grid`` test frames per
     row of the best / median / worst grid (figure 7.13), per protocol (0: none).
-    ``precision``: ``fp32`` (the exported model's) or ``bf16`` (CPU autocast, about 4x faster
-    at 224 px); with bf16, ``precision_check`` test frames are predicted in fp32 too and the
+    ``precision``: ``fp32`` (the exported model's) or ``bf16`` (CPU autocast, faster
+    on CPUs with bf16 units); with bf16, ``precision_check`` test frames are predicted in fp32 too and the
     report gives both errors on them."""
 
     task: str = "fold"

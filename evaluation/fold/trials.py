@@ -21,8 +21,8 @@ from evaluation.fold import metrics as fm
 def _predict(est, rgb: np.ndarray, precision: str = "fp32", poses: np.ndarray | None = None) -> np.ndarray:
     """The estimator's network on frames of any size (as training sees them: `preprocess`
     crops and scales); the robot-facing `StripStateEstimator.predict` takes 224 x 224 only.
-    ``precision``: ``fp32`` (as the exported ONNX model runs) or ``bf16`` (CPU autocast, about
-    4x faster here; the report says which and, with ``precision_check``, how far apart they are)."""
+    ``precision``: ``fp32`` (as the exported ONNX model runs) or ``bf16`` (CPU autocast,
+    faster on CPUs with bf16 units; the report says which and, with ``precision_check``, how far apart they are)."""
     import contextlib
 
     import torch
