@@ -8,6 +8,7 @@ row with the strip file, so training runs only block k+1.. and the dense layers
 
     python -m datasets.strip_features data/strip.h5 --blocks 4            # HED's VGG-16, 224 px
     python -m datasets.strip_features data/strip.h5 --blocks 4 --out F.h5 --precision fp32
+    python -m datasets.strip_features data/strip.h5 --blocks 4 5          # both caches, one forward pass
 
 File: ``features`` (N, C, h, w) float16 (N = the strip file's rows; C, h, w = block k's
 output at ``input_size``: 512 x 14 x 14 for block 4 at 224 px), attributes naming what made it
@@ -105,82 +106,104 @@ def check_cache(path: str | Path, want: dict) -> None:
         raise ValueError(f"{path}: features has shape {shape}, expected {want['source_rows']} rows")
 
 
-def _compute(data: Path, net, blocks: int, rows: range, batch: int, precision: str) -> np.ndarray:
+def _compute(data: Path, net, blocks: tuple[int, ...], rows: range, batch: int, precision: str) -> dict[int, np.ndarray]:
+    """Each of ``blocks``' outputs over ``rows``, from one forward pass (float16): the same values
+    as a pass that stops at that block."""
     import torch
 
     from models.foldnet import preprocess
 
-    stop = net.block_end(blocks)
-    out = np.empty((len(rows), *net.block_shape(blocks)), np.float16)
+    stops = {k: net.block_end(k) for k in blocks}
+    out = {k: np.empty((len(rows), *net.block_shape(k)), np.float16) for k in blocks}
     ctx = torch.autocast("cpu", dtype=torch.bfloat16) if precision == "bf16" else contextlib.nullcontext()
     with h5py.File(data, "r") as f, torch.no_grad(), ctx:
         for a in range(0, len(rows), batch):
             b = min(len(rows), a + batch)
             rgb = torch.from_numpy(f["rgb"][rows.start + a : rows.start + b])
-            x = preprocess(rgb, net.input_size, net.convention).contiguous(memory_format=torch.channels_last)
-            y = net.features[:stop](x).float()
-            if not torch.isfinite(y).all() or float(y.abs().max()) > 65000:
-                raise ValueError(f"block {blocks} outputs of rows [{rows.start + a}, {rows.start + b}) do not fit float16")
-            out[a:b] = y.numpy().astype(np.float16)
+            y = preprocess(rgb, net.input_size, net.convention).contiguous(memory_format=torch.channels_last)
+            at = 0
+            for k in sorted(blocks):
+                y = net.features[at : stops[k]](y)
+                at = stops[k]
+                yk = y.float()
+                if not torch.isfinite(yk).all() or float(yk.abs().max()) > 65000:
+                    raise ValueError(f"block {k} outputs of rows [{rows.start + a}, {rows.start + b}) do not fit float16")
+                out[k][a:b] = yk.numpy().astype(np.float16)
     return out
 
 
-def write_cache(data: str | Path, blocks: int, out: str | Path | None = None, pretrained: str | None = "hed", input_size: int = 224,
-                precision: str = "bf16", batch: int = 16, seed: int = 0, log=print) -> Path:  # fmt: skip
+def write_cache(data: str | Path, blocks: int | tuple[int, ...] | list[int], out: str | Path | None = None,
+                pretrained: str | None = "hed", input_size: int = 224, precision: str = "bf16", batch: int = 16, seed: int = 0,
+                log=print) -> Path | list[Path]:  # fmt: skip
     """Write (or finish) the cache of ``data`` through the first ``blocks`` conv blocks of a
     `FoldNet` initialised by ``pretrained`` (None: Kaiming after ``torch.manual_seed(seed)``,
-    as train.py seeds); returns its path (see the module docstring)."""
+    as train.py seeds); returns its path (see the module docstring). ``blocks`` may list several
+    blocks: one cache each (at `default_out`; ``out`` must then be None), all from one forward
+    pass, each the same bytes as its own run; returns their paths."""
     from datasets.provenance import generator_string
 
     data = Path(data)
-    if not isinstance(blocks, int) or not 1 <= blocks <= 5:
-        raise ValueError(f"blocks must be an integer in 1..5, got {blocks!r}")
+    many = not isinstance(blocks, int)
+    wanted = tuple(blocks) if many else (blocks,)
+    if not wanted or len(set(wanted)) != len(wanted) or not all(isinstance(k, int) and 1 <= k <= 5 for k in wanted):
+        raise ValueError(f"blocks must be an integer in 1..5 or distinct ones, got {blocks!r}")
+    if many and out is not None:
+        raise ValueError(f"out names one cache; with several blocks {list(wanted)} each goes to its default name (give out=None)")
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     if not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
     net = _net(pretrained, input_size, seed)
-    want = expected_attrs(data, net, blocks, precision)
-    out = Path(out) if out is not None else default_out(data, blocks, input_size, pretrained or "kaiming")
-    if out.exists():
-        check_cache(out, want)
-        log(f"{out}: already complete")
-        return out
-    attrs = {**want, "batch": batch, "generator": generator_string()}
-    parts = out.with_name(out.name + ".parts")
-    parts.mkdir(parents=True, exist_ok=True)
-    manifest = parts / "manifest.json"
-    fixed = {k: v for k, v in attrs.items() if k != "generator"}
-    if manifest.exists() and json.loads(manifest.read_text()) != fixed:
-        raise ValueError(f"{parts}: parts of another cache (its manifest.json differs from this command's); remove the folder")
-    manifest.write_text(json.dumps(fixed, sort_keys=True))
-    n = want["source_rows"]
+    gen = generator_string()
+    jobs = {}  # block -> (out, parts folder, attrs)
+    for k in wanted:
+        want = expected_attrs(data, net, k, precision)
+        path = Path(out) if out is not None else default_out(data, k, input_size, pretrained or "kaiming")
+        if path.exists():
+            check_cache(path, want)
+            log(f"{path}: already complete")
+            continue
+        attrs = {**want, "batch": batch, "generator": gen}
+        parts = path.with_name(path.name + ".parts")
+        parts.mkdir(parents=True, exist_ok=True)
+        manifest = parts / "manifest.json"
+        fixed = {a: v for a, v in attrs.items() if a != "generator"}
+        if manifest.exists() and json.loads(manifest.read_text()) != fixed:
+            raise ValueError(f"{parts}: parts of another cache (its manifest.json differs from this command's); remove the folder")
+        manifest.write_text(json.dumps(fixed, sort_keys=True))
+        jobs[k] = (path, parts, attrs)
+    n = expected_attrs(data, net, wanted[0], precision)["source_rows"] if jobs else 0
     starts = range(0, n, PART_ROWS)
     for i, start in enumerate(starts):
-        part = parts / f"part-{i:05d}.h5"
-        if part.exists():
+        todo = tuple(k for k, (_, parts, _) in jobs.items() if not (parts / f"part-{i:05d}.h5").exists())
+        if not todo:
             continue
         rows = range(start, min(n, start + PART_ROWS))
-        feats = _compute(data, net, blocks, rows, batch, precision)
-        tmp = part.with_name(part.name + f".{os.getpid()}.tmp")
+        feats = _compute(data, net, todo, rows, batch, precision)
+        for k in todo:
+            part = jobs[k][1] / f"part-{i:05d}.h5"
+            tmp = part.with_name(part.name + f".{os.getpid()}.tmp")
+            with h5py.File(tmp, "w") as f:
+                f.create_dataset("features", data=feats[k])
+            os.replace(tmp, part)
+        log(f"features rows [{rows.start}, {rows.stop}) of {n} -> part-{i:05d}.h5 of block(s) {', '.join(map(str, todo))}")
+    for k, (path, parts, attrs) in jobs.items():
+        shape = net.block_shape(k)
+        tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
         with h5py.File(tmp, "w") as f:
-            f.create_dataset("features", data=feats)
-        os.replace(tmp, part)
-        log(f"features rows [{rows.start}, {rows.stop}) of {n} -> {part.name}")
-    tmp = out.with_name(out.name + f".{os.getpid()}.tmp")
-    with h5py.File(tmp, "w") as f:
-        ds = f.create_dataset("features", shape=(n, *net.block_shape(blocks)), dtype=np.float16, chunks=(1, *net.block_shape(blocks)))
-        for i, start in enumerate(starts):
-            with h5py.File(parts / f"part-{i:05d}.h5", "r") as p:
-                ds[start : start + p["features"].shape[0]] = p["features"][:]
-        for k, v in attrs.items():
-            f.attrs[k] = v
-    os.replace(tmp, out)
-    for p in parts.iterdir():
-        p.unlink()
-    parts.rmdir()
-    log(f"{out}: {n} rows of block {blocks} outputs {net.block_shape(blocks)} float16 ({precision} autocast)")
-    return out
+            ds = f.create_dataset("features", shape=(n, *shape), dtype=np.float16, chunks=(1, *shape))
+            for i, start in enumerate(starts):
+                with h5py.File(parts / f"part-{i:05d}.h5", "r") as p:
+                    ds[start : start + p["features"].shape[0]] = p["features"][:]
+            for a, v in attrs.items():
+                f.attrs[a] = v
+        os.replace(tmp, path)
+        for p in parts.iterdir():
+            p.unlink()
+        parts.rmdir()
+        log(f"{path}: {n} rows of block {k} outputs {shape} float16 ({precision} autocast)")
+    paths = [Path(out) if out is not None else default_out(data, k, input_size, pretrained or "kaiming") for k in wanted]
+    return paths if many else paths[0]
 
 
 class StripFeatures:
@@ -207,7 +230,8 @@ class StripFeatures:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m datasets.strip_features", description=__doc__.split("\n\n")[0])
     ap.add_argument("data", help="the strip HDF5 file")
-    ap.add_argument("--blocks", type=int, required=True, help="conv blocks to run and cache (1..5)")
+    ap.add_argument("--blocks", type=int, nargs="+", required=True,
+                    help="conv blocks to run and cache (1..5); several (--blocks 4 5): one cache each, from one forward pass")
     ap.add_argument("--out", default=None, help="the cache file (default: beside the data, named by init, blocks and size)")
     ap.add_argument("--pretrained", default="hed", help="FoldNet's conv init: hed (default) | none | a VGG-16 state_dict path")
     ap.add_argument("--input-size", type=int, default=224)
@@ -216,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="the seed of a Kaiming init (--pretrained none)")
     a = ap.parse_args(argv)
     try:
-        write_cache(a.data, a.blocks, a.out, None if a.pretrained == "none" else a.pretrained, a.input_size, a.precision, a.batch, a.seed)
+        blocks = a.blocks[0] if len(a.blocks) == 1 else a.blocks
+        write_cache(a.data, blocks, a.out, None if a.pretrained == "none" else a.pretrained, a.input_size, a.precision, a.batch, a.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

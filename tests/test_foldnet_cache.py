@@ -216,3 +216,19 @@ def test_a_camera_frame_net_learns_camera_midlines_and_predicts_in_the_strip_fra
 def _predict_raw(est, rgb):
     with torch.no_grad():
         return est.net(preprocess(torch.from_numpy(rgb), est.net.input_size, est.net.convention)).numpy().astype(np.float64)
+
+
+def test_several_blocks_from_one_pass_are_the_bytes_of_their_own_runs(tiny_strip, cache, tmp_path):
+    data = tmp_path / "strip.h5"
+    data.symlink_to(tiny_strip)
+    kw = dict(pretrained=None, input_size=64, precision="fp32", batch=8, log=lambda _: None)
+    b2 = strip_features.write_cache(tiny_strip, 2, tmp_path / "b2.h5", **kw)
+    paths = strip_features.write_cache(data, (2, 3), **kw)
+    assert [p.name for p in paths] == ["strip.h5.kaiming-block2-64px.features.h5", "strip.h5.kaiming-block3-64px.features.h5"]
+    for got, want in zip(paths, (b2, cache)):
+        with h5py.File(got) as a, h5py.File(want) as b:
+            assert np.array_equal(a["features"][:], b["features"][:]) and a.attrs["blocks"] == b.attrs["blocks"]
+    with pytest.raises(ValueError, match="each goes to its default name"):
+        strip_features.write_cache(tiny_strip, (2, 3), tmp_path / "x.h5", **kw)
+    with pytest.raises(ValueError, match="distinct"):
+        strip_features.write_cache(tiny_strip, (3, 3), **kw)
