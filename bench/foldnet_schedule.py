@@ -8,6 +8,8 @@ Options (`OPTIONS`; all ``experiment=foldnet_hed_cached`` with overrides, bf16 a
 
 - ``dense``: all 13 convolutions frozen (blocks 1-4 from the cache, block 5 run forward), the two
   dense layers trained.
+- ``dense_pool5``: the same net, all 13 convolutions read from the block-5 (pool5) cache
+  (``experiment=foldnet_hed_dense``'s setting): only the dense layers run.
 - ``block5``: blocks 1-4 frozen and cached, block 5 and the dense layers at the experiment's
   Adam 1e-5 (its defaults).
 - ``block5_lr``: the same with block 5 at ``conv_lr`` 1e-4.
@@ -17,7 +19,7 @@ Options (`OPTIONS`; all ``experiment=foldnet_hed_cached`` with overrides, bf16 a
 Each runs ``--minutes`` of wall time (Lightning's ``max_time``) in ``runs/schedule/<option>``;
 the table gives the validation error after each epoch with the wall and CPU time so far (CPU
 seconds: this process's children, user + system), so options compare per CPU-hour. Needs the
-block-4 cache (`datasets.strip_features`).
+block-4 and block-5 caches (`python -m datasets.strip_features data/strip.h5 --blocks 4 5`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ COMMON = ["experiment=foldnet_hed_cached", "data.frames_per_epoch=2000", "test=f
           "trainer.max_epochs=1000"]  # fmt: skip
 OPTIONS = {
     "dense": ["model.frozen_blocks=5"],
+    "dense_pool5": ["model.frozen_blocks=5", "data.features=${data.path}.hed-block5-224px.features.h5"],
     "block5": [],
     "block5_lr": ["model.conv_lr=1e-4"],
     "full": ["model.frozen_blocks=0", "data.features=null"],

@@ -99,6 +99,7 @@ class FoldNetModelConfig:
     frozen_blocks: int = 0  # ours: conv blocks 1..k keep their initial weights (0: all trained, the thesis)
     conv_lr: float | None = None  # ours: the trained convolutions' learning rate (null: lr)
     feature_norm: str | None = None  # ours: scale (1 / pool5 std) | standardize (per channel) | null (the thesis)
+    fused_adam: bool = True  # torch's fused Adam kernel (same update rule; bench/foldnet_adam.py)
 
 
 def register() -> None:

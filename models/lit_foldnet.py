@@ -22,6 +22,10 @@ Options (ours; the thesis fine-tunes every layer at one learning rate):
   training starts (a resumed run keeps its checkpoint's): ``scale``, one 1 / std for every
   channel, no shift; ``standardize``, each channel's mean and 1 / std (a channel that is always
   0 keeps scale 1); None leaves them (0 and 1: the thesis).
+- ``fused_adam``: torch's fused Adam kernel (the same update rule as the default loop, rounded
+  differently): on 2 CPU cores its step over the 26 M dense weights took 37 ms against 211 ms,
+  where their forward and backward took 156 ms (batch 32, beside another job:
+  ``python bench/foldnet_adam.py``).
 """
 
 from __future__ import annotations
@@ -48,7 +52,8 @@ FEATURE_NORMS = ("scale", "standardize")
 
 class FoldNetModule(StepsModule):
     def __init__(self, net: FoldNet, lr: float = 1e-4, channels_last: bool = True, head_init: str = "kaiming",
-                 frozen_blocks: int = 0, conv_lr: float | None = None, feature_norm: str | None = None):  # fmt: skip
+                 frozen_blocks: int = 0, conv_lr: float | None = None, feature_norm: str | None = None,
+                 fused_adam: bool = True):  # fmt: skip
         super().__init__()
         self.net = net
         self.save_hyperparameters(ignore=["net"])
@@ -129,7 +134,7 @@ class FoldNetModule(StepsModule):
         groups = [{"params": dense, "lr": self.hparams.lr}]
         if convs:
             groups.append({"params": convs, "lr": self.hparams.conv_lr or self.hparams.lr})
-        return torch.optim.Adam(groups, lr=self.hparams.lr)
+        return torch.optim.Adam(groups, lr=self.hparams.lr, fused=bool(self.hparams.fused_adam))
 
     def _start_of(self, batch: dict) -> int:
         return self.cache_blocks if "features" in batch else 0
