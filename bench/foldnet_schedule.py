@@ -10,9 +10,9 @@ Options (`OPTIONS`; all ``experiment=foldnet_hed_cached`` with overrides, bf16 a
   dense layers trained.
 - ``dense_pool5``: the same net, all 13 convolutions read from the block-5 (pool5) cache
   (``experiment=foldnet_hed_dense``'s setting): only the dense layers run.
-- ``block5``: blocks 1-4 frozen and cached, block 5 and the dense layers at the experiment's
-  Adam 1e-5 (its defaults).
-- ``block5_lr``: the same with block 5 at ``conv_lr`` 1e-4.
+- ``block5``: blocks 1-4 frozen and cached, block 5 and the dense layers at Adam 1e-5.
+- ``block5_lr``: the same with block 5 at ``conv_lr`` 1e-4 (the experiment's setting since this
+  table).
 - ``full``: nothing frozen, no cache: every layer trained from the pixels at 1e-5 (the
   thesis's fine-tuning).
 
@@ -39,9 +39,9 @@ COMMON = ["experiment=foldnet_hed_cached", "data.frames_per_epoch=2000", "test=f
 OPTIONS = {
     "dense": ["model.frozen_blocks=5"],
     "dense_pool5": ["model.frozen_blocks=5", "data.features=${data.path}.hed-block5-224px.features.h5"],
-    "block5": [],
+    "block5": ["model.conv_lr=null"],
     "block5_lr": ["model.conv_lr=1e-4"],
-    "full": ["model.frozen_blocks=0", "data.features=null"],
+    "full": ["model.frozen_blocks=0", "data.features=null", "model.conv_lr=null"],
 }
 EPOCH = re.compile(r"epoch (\d+)/\d+: (.*) \((\d+) s\)")
 
