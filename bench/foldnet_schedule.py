@@ -13,13 +13,16 @@ Options (`OPTIONS`; all ``experiment=foldnet_hed_cached`` with overrides, bf16 a
 - ``block5``: blocks 1-4 frozen and cached, block 5 and the dense layers at Adam 1e-5.
 - ``block5_lr``: the same with block 5 at ``conv_lr`` 1e-4 (the experiment's setting since this
   table).
+- ``block45_lr``: blocks 1-3 frozen and read from the block-3 cache, blocks 4-5 at ``conv_lr``
+  1e-4, the dense layers at 1e-5.
 - ``full``: nothing frozen, no cache: every layer trained from the pixels at 1e-5 (the
   thesis's fine-tuning).
 
 Each runs ``--minutes`` of wall time (Lightning's ``max_time``) in ``runs/schedule/<option>``;
 the table gives the validation error after each epoch with the wall and CPU time so far (CPU
 seconds: this process's children, user + system), so options compare per CPU-hour. Needs the
-block-4 and block-5 caches (`python -m datasets.strip_features data/strip.h5 --blocks 4 5`).
+block-4 and block-5 caches (`python -m datasets.strip_features data/strip.h5 --blocks 4 5`), and
+for ``block45_lr`` the block-3 one (``--blocks 3``).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ OPTIONS = {
     "dense_pool5": ["model.frozen_blocks=5", "data.features=${data.path}.hed-block5-224px.features.h5"],
     "block5": ["model.conv_lr=null"],
     "block5_lr": ["model.conv_lr=1e-4"],
+    "block45_lr": ["model.frozen_blocks=3", "data.features=${data.path}.hed-block3-224px.features.h5", "model.conv_lr=1e-4"],
     "full": ["model.frozen_blocks=0", "data.features=null", "model.conv_lr=null"],
 }
 EPOCH = re.compile(r"epoch (\d+)/\d+: (.*) \((\d+) s\)")
