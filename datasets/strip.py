@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import h5py
 import torch
 
@@ -31,14 +33,35 @@ class StripDataset(H5Rows):
         from datasets.strip_features import StripFeatures
 
         self.features = None if features is None else StripFeatures(features)
+        self._small: dict | None = None
+        self._small_pid = -1
+
+    def small(self, f: h5py.File) -> dict:
+        """`SMALL_FIELDS` of every row, read whole once per process (about 3 KB a row: 84 MB for
+        29,116 frames): h5py's per-row reads of these chunked fields (4,096 rows a chunk) cost
+        more than the training step itself when training from a feature cache."""
+        if self._small is None or self._small_pid != os.getpid():
+            self._small = {k: f[k][:] for k in SMALL_FIELDS}
+            self._small_pid = os.getpid()
+        return self._small
 
     def item(self, f: h5py.File, row: int) -> dict:
+        small = self.small(f)
+        item = {k: torch.from_numpy(small[k][row].copy()) for k in ("midline", "camera_pose", "camera_intrinsics")}
         if self.features is not None:
-            item = {k: torch.from_numpy(f[k][row]) for k in ("midline", "camera_pose", "camera_intrinsics")}
             item["features"] = self.features[row]
         else:
-            item = {k: torch.from_numpy(f[k][row]) for k in ("rgb", "mask", "midline", "camera_pose", "camera_intrinsics")}
+            item.update({k: torch.from_numpy(f[k][row]) for k in ("rgb", "mask")})
         for k in ("path_type", "trajectory", "frame"):
-            item[k] = torch.tensor(int(f[k][row]))
+            item[k] = torch.tensor(int(small[k][row]))
         item["index"] = torch.tensor(row)
         return item
+
+    def __getstate__(self) -> dict:
+        state = super().__getstate__()
+        state["_small"], state["_small_pid"] = None, -1
+        return state
+
+
+#: the per-row fields `StripDataset` holds in memory
+SMALL_FIELDS = ("midline", "camera_pose", "camera_intrinsics", "path_type", "trajectory", "frame")

@@ -2,6 +2,7 @@
 
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -242,6 +243,12 @@ def test_reader_returns_frames_of_the_split(strip2, tiny_hanging):
     item = ds[260]
     assert item["rgb"].shape == (224, 224, 3) and item["midline"].shape == (241, 3)
     assert int(item["trajectory"]) == 1 and int(item["frame"]) == 9 and int(item["index"]) == 260
+    with h5py.File(strip2) as f:  # the per-row fields held in memory are the file's row, as a copy
+        for k in ("rgb", "mask", "midline", "camera_pose", "camera_intrinsics", "path_type", "trajectory", "frame"):
+            assert np.array_equal(item[k].numpy(), f[k][260]), k
+    item["midline"] += 1.0
+    assert np.array_equal(ds[260]["midline"].numpy(), h5py.File(strip2)["midline"][260])
+    assert pickle.loads(pickle.dumps(ds))._small is None  # a DataLoader worker reads its own
     train = StripDataset(strip2, split="train")
     assert len(train) == 502  # two trajectories, one per path type: both stay in train
     with pytest.raises(ValueError, match="split"):
