@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import h5py
 import torch
 
@@ -34,15 +32,14 @@ class StripDataset(H5Rows):
 
         self.features = None if features is None else StripFeatures(features)
         self._small: dict | None = None
-        self._small_pid = -1
 
     def small(self, f: h5py.File) -> dict:
-        """`SMALL_FIELDS` of every row, read whole once per process (about 3 KB a row: 84 MB for
-        29,116 frames): h5py's per-row reads of these chunked fields (4,096 rows a chunk) cost
-        more than the training step itself when training from a feature cache."""
-        if self._small is None or self._small_pid != os.getpid():
+        """`SMALL_FIELDS` of every row, read whole once (about 3 KB a row: 84 MB for 29,116
+        frames; a forked DataLoader worker inherits them, a pickled copy reads its own): h5py's
+        per-row reads of these chunked fields (4,096 rows a chunk) cost more than the training
+        step itself when training from a feature cache."""
+        if self._small is None:
             self._small = {k: f[k][:] for k in SMALL_FIELDS}
-            self._small_pid = os.getpid()
         return self._small
 
     def item(self, f: h5py.File, row: int) -> dict:
@@ -59,7 +56,7 @@ class StripDataset(H5Rows):
 
     def __getstate__(self) -> dict:
         state = super().__getstate__()
-        state["_small"], state["_small_pid"] = None, -1
+        state["_small"] = None
         return state
 
 

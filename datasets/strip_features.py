@@ -156,9 +156,12 @@ def write_cache(data: str | Path, blocks: int | tuple[int, ...] | list[int], out
     net = _net(pretrained, input_size, seed)
     gen = generator_string()
     jobs = {}  # block -> (out, parts folder, attrs)
+    paths, n = [], 0
     for k in wanted:
         want = expected_attrs(data, net, k, precision)
         path = Path(out) if out is not None else default_out(data, k, input_size, pretrained or "kaiming")
+        paths.append(path)
+        n = want["source_rows"]
         if path.exists():
             check_cache(path, want)
             log(f"{path}: already complete")
@@ -172,7 +175,6 @@ def write_cache(data: str | Path, blocks: int | tuple[int, ...] | list[int], out
             raise ValueError(f"{parts}: parts of another cache (its manifest.json differs from this command's); remove the folder")
         manifest.write_text(json.dumps(fixed, sort_keys=True))
         jobs[k] = (path, parts, attrs)
-    n = expected_attrs(data, net, wanted[0], precision)["source_rows"] if jobs else 0
     starts = range(0, n, PART_ROWS)
     for i, start in enumerate(starts):
         todo = tuple(k for k, (_, parts, _) in jobs.items() if not (parts / f"part-{i:05d}.h5").exists())
@@ -202,7 +204,6 @@ def write_cache(data: str | Path, blocks: int | tuple[int, ...] | list[int], out
             p.unlink()
         parts.rmdir()
         log(f"{path}: {n} rows of block {k} outputs {shape} float16 ({precision} autocast)")
-    paths = [Path(out) if out is not None else default_out(data, k, input_size, pretrained or "kaiming") for k in wanted]
     return paths if many else paths[0]
 
 

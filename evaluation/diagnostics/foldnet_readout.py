@@ -41,8 +41,10 @@ def load(cache: Path, rows: np.ndarray, chunk: int = 1004):
 
 
 def point_error_mm(pred, truth) -> float:
-    """Mean eq. 7.8 error (mm) of (n, 723) predictions."""
-    return 1000.0 * float((pred - truth).reshape(len(truth), -1, 3).norm(dim=-1).mean())
+    """Mean eq. 7.8 error (mm) of (n, 723) predictions (`evaluation.fold.metrics.point_error`)."""
+    from evaluation.fold.metrics import point_error
+
+    return 1000.0 * float(point_error(pred.numpy().reshape(len(truth), -1, 3), truth.numpy().reshape(len(truth), -1, 3)).mean())
 
 
 def readouts(xtr, ytr, xva, ridge: list[float], rbf_ridge: list[float], rbf_width: list[float]):
